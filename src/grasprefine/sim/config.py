@@ -1,0 +1,193 @@
+"""Typed settings of the simulator: physics, gripper, camera, trial execution and perturbations.
+
+The defaults are the stable, realistic settings measured for MuJoCo (see ``docs/simulator.md``): a 2 ms
+timestep, ``implicitfast`` integration, the Newton solver with an elliptic friction cone, stiff contacts and
+pads with torsional friction. Looser settings let the pads sink into objects and flip grasp labels.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """MuJoCo solver and contact settings, applied to every geom of the scene.
+
+    Attributes:
+        timestep: seconds; 4–5 ms lets the pads sink 24–35 mm into objects.
+        integrator: MuJoCo integrator name.
+        solver: MuJoCo constraint solver name.
+        cone: friction cone, ``elliptic`` or ``pyramidal``.
+        impratio: frictional-to-normal impedance ratio (higher: less slip creep).
+        iterations: solver iterations per step.
+        friction: sliding, torsional and rolling friction of the object and table.
+        solref: contact time constant (s) and damping ratio.
+        solimp: contact impedance (dmin, dmax, width in metres).
+        gravity: m/s² along world z.
+    """
+
+    timestep: float = 0.002
+    integrator: str = "implicitfast"
+    solver: str = "newton"
+    cone: str = "elliptic"
+    impratio: float = 10.0
+    iterations: int = 50
+    friction: tuple[float, float, float] = (1.0, 0.005, 0.0001)
+    solref: tuple[float, float] = (0.005, 1.0)
+    solimp: tuple[float, float, float] = (0.95, 0.99, 0.001)
+    gravity: float = -9.81
+
+
+@dataclass(frozen=True)
+class GripperConfig:
+    """An RG2-like parallel-jaw gripper (OnRobot RG2: 0–110 mm stroke, 3–40 N grip force).
+
+    Attributes:
+        max_opening: largest jaw opening between the pads' inner faces, metres.
+        grip_force: force of each finger when squeezing, newtons (3–40).
+        closing_speed: rate at which the free opening shrinks when closing, m/s; set by the finger damping.
+        pad_size: pad thickness along the closing axis, width across it, and height, metres.
+        pad_friction: sliding, torsional and rolling friction of the pads (pad contacts use condim 4).
+        finger_length: from the fingertips to the palm's underside, metres.
+        palm_size: palm box sides (x along the closing axis, y, z), metres.
+        palm_mass: kilograms (gravity-compensated).
+        finger_mass: kilograms each (gravity-compensated).
+        position_gain: stiffness of the palm's x/y/z position servo, N/m.
+        yaw_gain: stiffness of the palm's yaw servo, N·m/rad.
+        palm_force_limit: largest force of the palm's x/y/z servo, newtons.
+    """
+
+    max_opening: float = 0.110
+    grip_force: float = 20.0
+    closing_speed: float = 0.2
+    pad_size: tuple[float, float, float] = (0.008, 0.022, 0.035)
+    pad_friction: tuple[float, float, float] = (1.0, 0.005, 0.0001)
+    finger_length: float = 0.07
+    palm_size: tuple[float, float, float] = (0.14, 0.04, 0.05)
+    palm_mass: float = 0.6
+    finger_mass: float = 0.05
+    position_gain: float = 4000.0
+    yaw_gain: float = 30.0
+    palm_force_limit: float = 80.0
+
+    def __post_init__(self) -> None:
+        if not 3.0 <= self.grip_force <= 40.0:
+            raise ValueError(f"grip_force must be within the RG2's 3–40 N, got {self.grip_force}")
+        if not 0.0 < self.max_opening <= 0.3:
+            raise ValueError(f"max_opening must be in (0, 0.3] metres, got {self.max_opening}")
+        if self.closing_speed <= 0:
+            raise ValueError(f"closing_speed must be positive (m/s), got {self.closing_speed}")
+
+    @property
+    def finger_damping(self) -> float:
+        """Damping of each finger joint, N·s/m: the saturated grip force moves a free finger at half the
+        closing speed (both fingers together shrink the opening at ``closing_speed``)."""
+        return self.grip_force / (self.closing_speed / 2.0)
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """The overhead RGB-D camera.
+
+    Attributes:
+        width: image width, pixels.
+        height: image height, pixels.
+        fovy_deg: vertical field of view, degrees.
+        height_m: camera height above the table centre, metres.
+        backend: ``auto`` (OpenGL, falling back to ray casting when no GL context can be made), ``gl`` or
+            ``raycast`` (GL-free depth and mask by ``mj_multiRay``; the RGB image is then shaded from depth).
+    """
+
+    width: int = 640
+    height: int = 480
+    fovy_deg: float = 45.0
+    height_m: float = 0.7
+    backend: str = "auto"
+
+    def __post_init__(self) -> None:
+        if self.backend not in ("auto", "gl", "raycast"):
+            raise ValueError(f"camera backend must be auto, gl or raycast, got {self.backend!r}")
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """Table and object placement.
+
+    Attributes:
+        drop_height: gap between the table and the object's lowest point before it is dropped, metres.
+        settle_speed: the object is at rest when no point of it moves faster than this, m/s.
+        settle_min_time: shortest settling time, seconds.
+        settle_max_time: the object must come to rest within this time, seconds, or loading fails.
+        table_size: half-sizes of the visible table, metres (its collision plane is infinite).
+    """
+
+    drop_height: float = 0.005
+    settle_speed: float = 1e-3
+    settle_min_time: float = 0.2
+    settle_max_time: float = 5.0
+    table_size: tuple[float, float] = (0.6, 0.6)
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    """How one grasp trial is executed and judged.
+
+    Attributes:
+        grasp_depth: fingertips go this far below the object's top under the jaws, metres.
+        table_clearance: fingertips never go lower than this above the table, metres.
+        approach_clearance: the descent starts this far above the object's highest point, metres.
+        descend_speed: m/s.
+        close_timeout_margin: extra closing time beyond opening/closing_speed, seconds.
+        lift_height: metres (≥ 0.1 as the paper's "appropriate height").
+        lift_speed: m/s.
+        hold_time: seconds held at the top before measuring.
+        success_lift_fraction: the object's rise must reach this fraction of ``lift_height`` for success.
+        dropped_lift: a failed trial whose object rose at least this much at some point is ``dropped``, metres.
+        min_final_opening: fingers closer than this hold nothing, metres.
+        stable_rotation_deg: a successful trial with more rotation than this is ``lifted_rotated``, degrees.
+        max_object_speed: faster than this the physics is deemed to have blown up, m/s.
+        position_jitter: trial perturbation of the grasp centre, uniform ± this, metres (per axis x, y).
+        yaw_jitter_deg: trial perturbation of the grasp yaw, uniform ± this, degrees.
+        friction_jitter: trial perturbation of pad and object friction, factor uniform in 1 ± this.
+    """
+
+    grasp_depth: float = 0.02
+    table_clearance: float = 0.003
+    approach_clearance: float = 0.015
+    descend_speed: float = 0.25
+    close_timeout_margin: float = 0.25
+    lift_height: float = 0.1
+    lift_speed: float = 0.2
+    hold_time: float = 0.5
+    success_lift_fraction: float = 0.5
+    dropped_lift: float = 0.02
+    min_final_opening: float = 0.002
+    stable_rotation_deg: float = 10.0
+    max_object_speed: float = 5.0
+    position_jitter: float = 0.001
+    yaw_jitter_deg: float = 1.0
+    friction_jitter: float = 0.1
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """All simulator settings in one place."""
+
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    gripper: GripperConfig = field(default_factory=GripperConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    trial: TrialConfig = field(default_factory=TrialConfig)
+
+    def to_dict(self) -> dict:
+        """Plain nested dictionary of every setting."""
+        return asdict(self)
+
+    def digest(self) -> str:
+        """Stable hash of every setting that can change a simulated result (the camera backend excluded)."""
+        data = self.to_dict()
+        data["camera"].pop("backend")
+        return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]

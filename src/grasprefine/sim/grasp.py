@@ -1,0 +1,266 @@
+"""Executing one grasp trial: open, descend, close to force, lift, hold, measure.
+
+Every trial starts from the object's settled state, restored with ``mjSTATE_INTEGRATION`` (which includes the
+solver's warm start), so results are bit-identical whatever trials ran before. The gripper is placed at the
+approach pose directly; the object is not settled again.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from grasprefine.geometry import quat_geodesic_angle
+from grasprefine.sim._mujoco import mujoco
+from grasprefine.sim.config import SimConfig, TrialConfig
+from grasprefine.sim.scene import SceneIds
+from grasprefine.types import Outcome, TrialResult, WorldGrasp
+
+STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+TOUCH_CHECK_PERIOD = 4
+"""Steps between two checks for gripper-object contact."""
+
+_ROLE_OTHER, _ROLE_OBJECT, _ROLE_PAD_LEFT, _ROLE_PAD_RIGHT, _ROLE_GRIPPER = range(5)
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """The seeded differences between trials of the same grasp.
+
+    Attributes:
+        dx: grasp-centre offset along world x, metres.
+        dy: grasp-centre offset along world y, metres.
+        dyaw_deg: yaw offset, degrees.
+        friction_scale: factor on the sliding friction of the pads and the object.
+    """
+
+    dx: float = 0.0
+    dy: float = 0.0
+    dyaw_deg: float = 0.0
+    friction_scale: float = 1.0
+
+    @staticmethod
+    def draw(config: TrialConfig, seed: int, trial_index: int) -> Perturbation:
+        """Perturbation of trial ``trial_index`` for ``seed``: independent of the grasp and of evaluation order."""
+        rng = np.random.default_rng(np.random.SeedSequence([seed, trial_index]))
+        dx, dy = rng.uniform(-config.position_jitter, config.position_jitter, size=2)
+        dyaw = rng.uniform(-config.yaw_jitter_deg, config.yaw_jitter_deg)
+        scale = rng.uniform(1.0 - config.friction_jitter, 1.0 + config.friction_jitter)
+        return Perturbation(float(dx), float(dy), float(dyaw), float(scale))
+
+
+StepObserver = Callable[[mujoco.MjData], None]
+
+
+class TrialRunner:
+    """Runs grasp trials on one compiled scene, from its settled state.
+
+    Args:
+        model: the compiled scene (its friction is changed per trial and restored).
+        ids: the scene's resolved ids.
+        config: simulator settings.
+        settled_state: the object at rest, as saved by ``mj_getState(..., mjSTATE_INTEGRATION)``.
+    """
+
+    def __init__(self, model: mujoco.MjModel, ids: SceneIds, config: SimConfig, settled_state: np.ndarray) -> None:
+        self.model = model
+        self.ids = ids
+        self.config = config
+        self.data = mujoco.MjData(model)
+        self._settled = settled_state.copy()
+        mujoco.mj_setState(model, self.data, self._settled, STATE_SPEC)
+        mujoco.mj_forward(model, self.data)
+        self._settled_pos = self.data.qpos[ids.object_qpos][:3].copy()
+        self._settled_quat = self.data.qpos[ids.object_qpos][3:].copy()
+        self._friction_geoms = np.concatenate([ids.object_geoms, np.array(ids.pad_geoms)])
+        self._base_friction = model.geom_friction[self._friction_geoms, 0].copy()
+        roles = np.full(model.ngeom + 1, _ROLE_OTHER, dtype=np.int8)
+        roles[ids.gripper_geoms] = _ROLE_GRIPPER
+        roles[ids.object_geoms] = _ROLE_OBJECT
+        roles[ids.pad_geoms[0]] = _ROLE_PAD_LEFT
+        roles[ids.pad_geoms[1]] = _ROLE_PAD_RIGHT
+        self._roles = roles
+        self._object_z = int(ids.object_qpos.start) + 2
+        self._finger_v = [int(v) for v in ids.finger_qvel]
+        self._z_actuator = int(ids.actuators[2])
+        self._dt = model.opt.timestep
+
+    @property
+    def settled_position(self) -> np.ndarray:
+        """The object's resting position (its body origin), metres."""
+        return self._settled_pos.copy()
+
+    def run(self, grasp: WorldGrasp, perturbation: Perturbation, observer: StepObserver | None = None) -> TrialResult:
+        """Execute one trial of ``grasp`` under ``perturbation``; ``observer`` is called after every step."""
+        self._reset(grasp, perturbation)
+        trial = self.config.trial
+        touched = self._descend(grasp, observer)
+        touched |= self._close(grasp, observer)
+        max_lift, touched_late = self._lift_and_hold(grasp, observer)
+        return self._measure(touched or touched_late, max_lift, perturbation, trial)
+
+    # -- phases -------------------------------------------------------------------------------------------
+
+    def _reset(self, grasp: WorldGrasp, perturbation: Perturbation) -> None:
+        model, data, ids = self.model, self.data, self.ids
+        mujoco.mj_setState(model, data, self._settled, STATE_SPEC)
+        model.geom_friction[self._friction_geoms, 0] = self._base_friction * perturbation.friction_scale
+        x = grasp.position[0] + perturbation.dx
+        y = grasp.position[1] + perturbation.dy
+        yaw = grasp.yaw + math.radians(perturbation.dyaw_deg)
+        pose = np.array([x, y, grasp.approach_height, yaw])
+        data.qpos[ids.gripper_qpos] = pose
+        data.qpos[ids.finger_qpos] = grasp.opening / 2.0
+        data.qvel[ids.gripper_qvel] = 0.0
+        data.qvel[ids.finger_qvel] = 0.0
+        data.ctrl[ids.actuators[:4]] = pose
+        data.ctrl[ids.actuators[4]] = grasp.opening
+        self._warnings_before = int(data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+
+    def _steps(self, count: int, observer: StepObserver | None) -> bool:
+        """Step ``count`` times; True if the gripper touched the object at a checked step."""
+        model, data = self.model, self.data
+        touched = False
+        for k in range(count):
+            mujoco.mj_step(model, data)
+            if observer is not None:
+                observer(data)
+            if not touched and k % TOUCH_CHECK_PERIOD == 0:
+                touched = self._touching()
+        return touched
+
+    def _ramp_z(self, start: float, end: float, speed: float, observer: StepObserver | None) -> tuple[bool, float]:
+        """Move the z servo's target from ``start`` to ``end`` at ``speed``; returns (touched, max object z)."""
+        model, data = self.model, self.data
+        steps = max(1, math.ceil(abs(end - start) / (speed * self._dt)))
+        ctrl, z_index, roles = data.ctrl, self._z_actuator, self._roles
+        touched, max_z = False, -math.inf
+        for k in range(1, steps + 1):
+            ctrl[z_index] = start + (end - start) * k / steps
+            mujoco.mj_step(model, data)
+            if observer is not None:
+                observer(data)
+            max_z = max(max_z, data.qpos[self._object_z])
+            if not touched and k % TOUCH_CHECK_PERIOD == 0:
+                touched = _touching(data, roles)
+        return touched, max_z
+
+    def _descend(self, grasp: WorldGrasp, observer: StepObserver | None) -> bool:
+        touched, _ = self._ramp_z(grasp.approach_height, grasp.position[2], self.config.trial.descend_speed, observer)
+        return self._steps(round(0.05 / self._dt), observer) or touched
+
+    def _close(self, grasp: WorldGrasp, observer: StepObserver | None) -> bool:
+        """Command the opening to zero until the fingers stop (on the object or fully closed)."""
+        model, data = self.model, self.data
+        data.ctrl[self.ids.actuators[4]] = 0.0
+        timeout = grasp.opening / self.config.gripper.closing_speed + self.config.trial.close_timeout_margin
+        max_steps = math.ceil(timeout / self._dt)
+        min_steps = round(0.04 / self._dt)
+        left, right = self._finger_v
+        still, touched = 0, False
+        qvel = data.qvel
+        for k in range(max_steps):
+            mujoco.mj_step(model, data)
+            if observer is not None:
+                observer(data)
+            if not touched and k % TOUCH_CHECK_PERIOD == 0:
+                touched = _touching(data, self._roles)
+            still = still + 1 if abs(qvel[left] + qvel[right]) < 0.005 else 0
+            if k >= min_steps and still >= 10:
+                break
+        return self._steps(round(0.05 / self._dt), observer) or touched
+
+    def _lift_and_hold(self, grasp: WorldGrasp, observer: StepObserver | None) -> tuple[float, bool]:
+        trial = self.config.trial
+        z = grasp.position[2]
+        touched, max_z = self._ramp_z(z, z + trial.lift_height, trial.lift_speed, observer)
+        hold_steps = round(trial.hold_time / self._dt)
+        for k in range(hold_steps):
+            mujoco.mj_step(self.model, self.data)
+            if observer is not None:
+                observer(self.data)
+            if k % TOUCH_CHECK_PERIOD == 0:
+                max_z = max(max_z, self.data.qpos[self._object_z])
+        max_z = max(max_z, self.data.qpos[self._object_z])
+        return float(max_z - self._settled_pos[2]), touched
+
+    # -- judging ------------------------------------------------------------------------------------------
+
+    def _touching(self) -> bool:
+        return _touching(self.data, self._roles)
+
+    def _measure(self, touched: bool, max_lift: float, perturbation: Perturbation, trial: TrialConfig) -> TrialResult:
+        data, ids = self.data, self.ids
+        pos = data.qpos[ids.object_qpos][:3]
+        quat = data.qpos[ids.object_qpos][3:]
+        opening = float(data.qpos[ids.finger_qpos].sum())
+        sim_error = self._sim_error()
+        lift = float(pos[2] - self._settled_pos[2]) if sim_error is None else 0.0
+        rotation = quat_geodesic_angle(self._settled_quat, quat) if sim_error is None else 0.0
+        left, right = _pads_holding(data, self._roles)
+        success = (
+            sim_error is None
+            and lift >= trial.success_lift_fraction * trial.lift_height
+            and left
+            and right
+            and opening >= trial.min_final_opening
+        )
+        if success:
+            stable = math.degrees(rotation) <= trial.stable_rotation_deg
+            outcome = Outcome.LIFTED_STABLE if stable else Outcome.LIFTED_ROTATED
+            score = 1.0 - rotation / math.pi
+        else:
+            dropped = sim_error is None and max_lift >= trial.dropped_lift
+            outcome = Outcome.DROPPED if dropped else Outcome.NO_LIFT
+            # A clean miss (never touched) or a sim error scores exactly -1 (paper §III-B).
+            score = -1.0 + rotation / math.pi if touched and sim_error is None else -1.0
+        return TrialResult(
+            success=bool(success),
+            outcome=outcome,
+            rotation_deg=math.degrees(rotation),
+            score=float(score),
+            lift_m=lift,
+            max_lift_m=float(max_lift) if sim_error is None else 0.0,
+            final_opening_m=opening,
+            touched=bool(touched),
+            sim_error=sim_error,
+            perturbation=asdict(perturbation),
+        )
+
+    def _sim_error(self) -> str | None:
+        data, ids = self.data, self.ids
+        if int(data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number) > self._warnings_before:
+            return "physics diverged (bad acceleration, MuJoCo reset the state)"
+        if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
+            return "physics diverged (non-finite state)"
+        speed = float(np.linalg.norm(data.qvel[ids.object_qvel][:3]))
+        if speed > self.config.trial.max_object_speed:
+            return f"object shot away at {speed:.1f} m/s"
+        pos = data.qpos[ids.object_qpos][:3]
+        if pos[2] < -0.05 or np.linalg.norm(pos[:2] - self._settled_pos[:2]) > 1.0:
+            return f"object left the workspace (at {np.round(pos, 3).tolist()} m)"
+        return None
+
+
+def _touching(data: mujoco.MjData, roles: np.ndarray) -> bool:
+    """Whether any contact joins a gripper geom and an object geom."""
+    if data.ncon == 0:
+        return False
+    pair_roles = roles[data.contact.geom[: data.ncon]]
+    has_object = (pair_roles == _ROLE_OBJECT).any(axis=1)
+    has_gripper = (pair_roles >= _ROLE_PAD_LEFT).any(axis=1)
+    return bool((has_object & has_gripper).any())
+
+
+def _pads_holding(data: mujoco.MjData, roles: np.ndarray) -> tuple[bool, bool]:
+    """Whether the object touches the left and the right pad."""
+    if data.ncon == 0:
+        return False, False
+    pair_roles = roles[data.contact.geom[: data.ncon]]
+    with_object = (pair_roles == _ROLE_OBJECT).any(axis=1)
+    left = bool((with_object & (pair_roles == _ROLE_PAD_LEFT).any(axis=1)).any())
+    right = bool((with_object & (pair_roles == _ROLE_PAD_RIGHT).any(axis=1)).any())
+    return left, right

@@ -1,0 +1,221 @@
+"""The grasp simulator of one object: settle once, image once, then run any number of grasp trials.
+
+>>> sim = GraspSimulator("box:0.04x0.04x0.04")          # doctest: +SKIP
+>>> result = sim.evaluate(GraspRect(320, 240, 0, 70), trials=3, seed=0)  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from grasprefine.geometry import min_caliper_width, pixel_to_world, pixels_to_metres, rect_corners
+from grasprefine.objects import ObjectConfig, ObjectModel, load_object
+from grasprefine.sim._mujoco import mujoco
+from grasprefine.sim.config import SimConfig
+from grasprefine.sim.grasp import STATE_SPEC, Perturbation, StepObserver, TrialRunner
+from grasprefine.sim.render import OverheadImage, SideViewRecorder, render_overhead
+from grasprefine.sim.scene import PARK_HEIGHT, build_model
+from grasprefine.types import GraspRect, GraspRefineError, GraspResult, SimulationError, TrialResult, WorldGrasp
+
+
+class ObjectExcludedError(GraspRefineError):
+    """The object is wider than the gripper's maximum opening in every direction."""
+
+    def __init__(self, name: str, min_width_m: float, max_opening_m: float) -> None:
+        super().__init__(
+            f"object {name!r} excluded: exceeds gripper opening (narrowest width {min_width_m * 1000:.1f} mm "
+            f"> {max_opening_m * 1000:.0f} mm)"
+        )
+        self.min_width_m = min_width_m
+        self.max_opening_m = max_opening_m
+
+
+@dataclass(frozen=True)
+class SettleReport:
+    """How the object came to rest.
+
+    Attributes:
+        time_s: simulated settling time, seconds.
+        position: resting position of the object's body origin, metres.
+        quaternion: resting orientation (w, x, y, z).
+    """
+
+    time_s: float
+    position: tuple[float, float, float]
+    quaternion: tuple[float, float, float, float]
+
+
+class GraspSimulator:
+    """One object on the table, settled, imaged by the overhead camera, ready for grasp trials.
+
+    Args:
+        obj: an object specification string (see :func:`grasprefine.objects.load_object`) or a loaded model.
+        config: simulator settings.
+        object_config: how to load ``obj`` when it is a string.
+
+    Raises:
+        ObjectError: the object cannot be loaded.
+        SimulationError: the scene cannot be compiled or the object never comes to rest.
+    """
+
+    def __init__(
+        self, obj: str | ObjectModel, config: SimConfig | None = None, object_config: ObjectConfig | None = None
+    ) -> None:
+        self.config = config or SimConfig()
+        self.object = load_object(obj, object_config) if isinstance(obj, str) else obj
+        try:
+            self.model, self.ids = build_model(self.object, self.config)
+        except ValueError as exc:
+            raise SimulationError(str(exc)) from exc
+        data = mujoco.MjData(self.model)
+        self.settle = self._settle(data)
+        self._settled_state = _get_state(self.model, data)
+        self.image: OverheadImage = render_overhead(self.model, data, self.ids, self.config.camera)
+        self.camera = self.image.camera
+        self._runner = TrialRunner(self.model, self.ids, self.config, self._settled_state)
+        self._min_width = self._footprint_min_width(data)
+
+    @property
+    def name(self) -> str:
+        """The object's specification string."""
+        return self.object.name
+
+    # -- set-up -------------------------------------------------------------------------------------------
+
+    def _settle(self, data: mujoco.MjData) -> SettleReport:
+        """Drop the object and step until no point of it moves faster than ``settle_speed``.
+
+        The gripper is parked out of the camera's view meanwhile.
+        """
+        model, ids, scene = self.model, self.ids, self.config.scene
+        park = np.array([0.0, 0.0, PARK_HEIGHT, 0.0])
+        data.qpos[ids.gripper_qpos] = park
+        data.qpos[ids.finger_qpos] = self.config.gripper.max_opening / 2
+        data.ctrl[ids.actuators[:4]] = park
+        data.ctrl[ids.actuators[4]] = self.config.gripper.max_opening
+        check_every = 10
+        # Bound on the speed of any point of the object: |v| + |ω| r, r its largest distance from the centre of mass.
+        radius = float(np.linalg.norm(self.object.vertices - self.object.mass_properties().com, axis=1).max())
+        max_steps = math.ceil(scene.settle_max_time / model.opt.timestep)
+        min_steps = math.ceil(scene.settle_min_time / model.opt.timestep)
+        for step in range(1, max_steps + 1):
+            mujoco.mj_step(model, data)
+            if step % check_every or step < min_steps:
+                continue
+            velocity = data.qvel[ids.object_qvel]
+            if not np.isfinite(velocity).all():
+                raise SimulationError(f"object {self.name!r}: physics diverged while settling")
+            if np.linalg.norm(velocity[:3]) + np.linalg.norm(velocity[3:]) * radius < scene.settle_speed:
+                pos = data.qpos[ids.object_qpos]
+                if pos[2] < -0.02 or np.linalg.norm(pos[:2]) > 0.25:
+                    raise SimulationError(f"object {self.name!r} fell off or rolled away while settling")
+                return SettleReport(step * model.opt.timestep, tuple(pos[:3]), tuple(pos[3:]))
+        raise SimulationError(
+            f"object {self.name!r} did not come to rest within {scene.settle_max_time} s "
+            f"(speed still above {scene.settle_speed})"
+        )
+
+    def _footprint_min_width(self, data: mujoco.MjData) -> float:
+        """Narrowest width of the settled object's top-view silhouette (convex hull), metres."""
+        mujoco.mj_forward(self.model, data)
+        points = []
+        for geom in self.ids.object_geoms:
+            mesh = self.model.geom_dataid[geom]
+            start, count = self.model.mesh_vertadr[mesh], self.model.mesh_vertnum[mesh]
+            local = self.model.mesh_vert[start : start + count]
+            points.append(local @ data.geom_xmat[geom].reshape(3, 3).T + data.geom_xpos[geom])
+        return min_caliper_width(np.concatenate(points)[:, :2])[0]
+
+    # -- grasps -------------------------------------------------------------------------------------------
+
+    @property
+    def min_width_m(self) -> float:
+        """Narrowest width of the object seen from above, metres."""
+        return self._min_width
+
+    @property
+    def exceeds_gripper(self) -> bool:
+        """True when no direction of the object fits the gripper's maximum opening."""
+        return self._min_width > self.config.gripper.max_opening
+
+    def to_world(self, rect: GraspRect) -> WorldGrasp:
+        """Map an image rectangle to a world grasp through the camera model and the depth image.
+
+        The grasp height is ``grasp_depth`` below the highest object point under the jaws' footprint (the
+        rectangle ``w`` × pad width), never lower than ``table_clearance`` above the table; the opening is
+        ``w`` converted at the depth of that surface and clipped to the gripper's maximum.
+        """
+        trial, gripper, camera = self.config.trial, self.config.gripper, self.camera
+        table_depth = camera.position[2]
+        surface_depth = self._surface_depth(rect)
+        surface_height = camera.position[2] - surface_depth
+        requested = pixels_to_metres(camera, rect.w, surface_depth)
+        opening = min(requested, gripper.max_opening)
+        centre = pixel_to_world(camera, rect.x, rect.y, surface_depth)
+        z = max(surface_height - trial.grasp_depth, trial.table_clearance)
+        object_top = camera.position[2] - float(self.image.depth[self.image.mask].min(initial=table_depth))
+        approach = max(object_top, surface_height, z) + trial.approach_clearance
+        return WorldGrasp(
+            position=(float(centre[0]), float(centre[1]), float(z)),
+            yaw=math.radians(rect.theta),
+            opening=float(opening),
+            approach_height=float(approach),
+            clipped=requested > gripper.max_opening,
+            requested_opening=float(requested),
+            surface_height=float(max(surface_height, 0.0)),
+        )
+
+    def _surface_depth(self, rect: GraspRect) -> float:
+        """Depth of the highest object point under the rectangle (the table's depth if none), metres."""
+        import cv2
+
+        camera = self.camera
+        table_depth = camera.position[2]
+        pad_px = self.config.gripper.pad_size[1] * camera.fx / table_depth
+        corners = rect_corners(rect, pad_px)
+        footprint = np.zeros(self.image.mask.shape, dtype=np.uint8)
+        cv2.fillConvexPoly(footprint, np.round(corners - 0.5).astype(np.int32), 1)
+        under = (footprint > 0) & self.image.mask
+        return float(self.image.depth[under].min()) if under.any() else table_depth
+
+    def run_trial(
+        self, world: WorldGrasp, seed: int, trial_index: int, observer: StepObserver | None = None
+    ) -> TrialResult:
+        """Run trial ``trial_index`` of ``world`` with the perturbation drawn from ``(seed, trial_index)``."""
+        perturbation = Perturbation.draw(self.config.trial, seed, trial_index)
+        result = self._runner.run(world, perturbation, observer)
+        return dataclasses.replace(result, seed=seed)
+
+    def evaluate(self, rect: GraspRect, trials: int = 3, seed: int = 0, force: bool = False) -> GraspResult:
+        """``trials`` seeded trials of ``rect``; the grasp succeeds only if all succeed.
+
+        Raises:
+            ObjectExcludedError: the object exceeds the gripper's opening in every direction (unless ``force``).
+        """
+        if trials < 1:
+            raise ValueError(f"trials must be at least 1, got {trials}")
+        if self.exceeds_gripper and not force:
+            raise ObjectExcludedError(self.name, self._min_width, self.config.gripper.max_opening)
+        world = self.to_world(rect)
+        results = tuple(self.run_trial(world, seed, i) for i in range(trials))
+        return GraspResult(rect, world, results)
+
+    def record_video(self, rect: GraspRect, path: str, seed: int = 0, fps: float = 30.0) -> TrialResult:
+        """Run trial 0 of ``rect`` while filming it from the side; writes the clip to ``path``."""
+        recorder = SideViewRecorder(self.model, self.ids, fps=fps)
+        try:
+            result = self.run_trial(self.to_world(rect), seed, 0, observer=recorder)
+            recorder.write(path)
+        finally:
+            recorder.close()
+        return result
+
+
+def _get_state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    state = np.empty(mujoco.mj_stateSize(model, STATE_SPEC))
+    mujoco.mj_getState(model, data, state, STATE_SPEC)
+    return state
