@@ -106,7 +106,8 @@ def build_object(
     extent = np.ptp(np.concatenate(arrays), axis=0)
     if extent.max() > limits.max_extent_m:
         raise ObjectError(
-            name, f"is {extent.max():.3g} m across, above the {limits.max_extent_m} m limit (is it in metres?)"
+            name,
+            f"is {extent.max():.3g} m across, above the {limits.max_extent_m} m limit (is it in metres?)",
         )
     kept, hulls = [], []
     for array in arrays:

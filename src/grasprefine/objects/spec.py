@@ -77,22 +77,12 @@ def _load_urdf(spec: str, args: str, config: ObjectConfig) -> ObjectModel:
 
 def _load_mesh_file(spec: str, config: ObjectConfig) -> ObjectModel:
     mesh = load_mesh(Path(spec).expanduser(), spec)
-    extent = float(np.ptp(mesh.vertices, axis=0).max())
-    if extent > config.limits.max_extent_m:
-        raise ObjectError(
-            spec, f"is {extent:.3g} m across, above the {config.limits.max_extent_m} m limit (is it in metres?)"
-        )
+    # Size and degeneracy checks on the whole mesh first: they are cheap, CoACD is not.
+    build_object(spec, [mesh.vertices], 1.0, config.limits)
     pieces = decompose_cached(mesh, config.decomposition, config.cache_dir)
-    volume = sum(float(p.volume) for p in _hulls(pieces))
-    return build_object(spec, pieces, config.density * max(volume, 1e-12), config.limits)
-
-
-def _hulls(pieces: list[np.ndarray]):
-    import trimesh
-
-    for piece in pieces:
-        if len(piece) >= 4:
-            yield trimesh.convex.convex_hull(piece)
+    unit = build_object(spec, pieces, 1.0, config.limits)
+    volume = sum(hull.volume for hull in unit.hulls)
+    return build_object(spec, pieces, config.density * volume, config.limits)
 
 
 _PREFIXED: dict[str, Callable[[str, str, ObjectConfig], ObjectModel]] = {

@@ -83,9 +83,7 @@ def _render_gl(model: mujoco.MjModel, data: mujoco.MjData, ids: SceneIds, camera
 def _pixel_rays(camera: CameraModel) -> np.ndarray:
     """Ray directions through every pixel centre, scaled so that their z component is -1 (row-major)."""
     cols, rows = np.meshgrid(np.arange(camera.width) + 0.5, np.arange(camera.height) + 0.5)
-    rays = np.stack(
-        [(cols - camera.cx) / camera.fx, -(rows - camera.cy) / camera.fy, -np.ones_like(cols)], axis=-1
-    )
+    rays = np.stack([(cols - camera.cx) / camera.fx, -(rows - camera.cy) / camera.fy, -np.ones_like(cols)], axis=-1)
     return rays.reshape(-1, 3)
 
 

@@ -32,7 +32,11 @@ _INTEGRATORS = {
     "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
     "rk4": mujoco.mjtIntegrator.mjINT_RK4,
 }
-_SOLVERS = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG, "pgs": mujoco.mjtSolver.mjSOL_PGS}
+_SOLVERS = {
+    "newton": mujoco.mjtSolver.mjSOL_NEWTON,
+    "cg": mujoco.mjtSolver.mjSOL_CG,
+    "pgs": mujoco.mjtSolver.mjSOL_PGS,
+}
 _CONES = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
 
 
@@ -106,7 +110,7 @@ def _set_options(spec: mujoco.MjSpec, config: SimConfig) -> None:
 def _contact(geom: mujoco.MjsGeom, config: SimConfig, friction: tuple[float, float, float]) -> None:
     geom.friction = list(friction)
     geom.solref = list(config.physics.solref)
-    geom.solimp = list(config.physics.solimp) + [0.5, 2.0]
+    geom.solimp = [*config.physics.solimp, 0.5, 2.0]  # + MuJoCo's default midpoint and power
     geom.condim = 4
 
 
@@ -120,8 +124,12 @@ def _add_table_and_lights(spec: mujoco.MjSpec, config: SimConfig) -> None:
     _contact(table, config, config.physics.friction)
     table.condim = 3
     spec.worldbody.add_light(
-        name="overhead", pos=[0.3, -0.3, 1.2], dir=[-0.25, 0.25, -1.0], castshadow=False,
-        diffuse=[0.45, 0.45, 0.45], specular=[0.05, 0.05, 0.05],
+        name="overhead",
+        pos=[0.3, -0.3, 1.2],
+        dir=[-0.25, 0.25, -1.0],
+        castshadow=False,
+        diffuse=[0.45, 0.45, 0.45],
+        specular=[0.05, 0.05, 0.05],
     )
 
 
@@ -139,21 +147,29 @@ def _add_object(spec: mujoco.MjSpec, obj: ObjectModel, config: SimConfig) -> Non
     vertices = obj.vertices
     lowest = vertices[:, 2].min()
     centre = (vertices[:, :2].max(axis=0) + vertices[:, :2].min(axis=0)) / 2.0
-    body = spec.worldbody.add_body(
-        name="object", pos=[-centre[0], -centre[1], config.scene.drop_height - lowest]
-    )
+    body = spec.worldbody.add_body(name="object", pos=[-centre[0], -centre[1], config.scene.drop_height - lowest])
     body.add_freejoint(name="object_free")
     props = obj.mass_properties()
     body.explicitinertial = True
     body.mass = props.mass
     body.ipos = props.com.tolist()
     inertia = props.inertia
-    body.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]]
+    body.fullinertia = [
+        inertia[0, 0],
+        inertia[1, 1],
+        inertia[2, 2],
+        inertia[0, 1],
+        inertia[0, 2],
+        inertia[1, 2],
+    ]
     for index, piece in enumerate(obj.pieces):
         mesh = spec.add_mesh(name=f"object_piece_{index}", uservert=piece.ravel().tolist())
         mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX
         geom = body.add_geom(
-            name=f"object_geom_{index}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh.name, rgba=list(obj.rgba)
+            name=f"object_geom_{index}",
+            type=mujoco.mjtGeom.mjGEOM_MESH,
+            meshname=mesh.name,
+            rgba=list(obj.rgba),
         )
         _contact(geom, config, config.physics.friction)
 
@@ -206,9 +222,7 @@ def _add_gripper(spec: mujoco.MjSpec, config: SimConfig) -> None:
         )
         _contact(pad, config, g.pad_friction)
     spec.add_exclude(bodyname1="finger_left", bodyname2="finger_right")
-    spec.add_equality(
-        type=mujoco.mjtEq.mjEQ_JOINT, name1="finger_left", name2="finger_right", solref=[0.005, 1.0]
-    )
+    spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1="finger_left", name2="finger_right", solref=[0.005, 1.0])
     opening = spec.add_tendon(name="opening")
     opening.wrap_joint("finger_left", 1.0)
     opening.wrap_joint("finger_right", 1.0)
@@ -234,7 +248,13 @@ def _add_gripper_actuators(spec: mujoco.MjSpec, config: SimConfig) -> None:
     kv = 2.0 * np.sqrt(g.position_gain * moving_mass)  # critically damped
     for axis in "xyz":
         _position_actuator(
-            spec, f"servo_{axis}", mujoco.mjtTrn.mjTRN_JOINT, f"gripper_{axis}", g.position_gain, kv, g.palm_force_limit
+            spec,
+            f"servo_{axis}",
+            mujoco.mjtTrn.mjTRN_JOINT,
+            f"gripper_{axis}",
+            g.position_gain,
+            kv,
+            g.palm_force_limit,
         )
     yaw_kv = 2.0 * np.sqrt(g.yaw_gain * 0.012)
     _position_actuator(spec, "servo_yaw", mujoco.mjtTrn.mjTRN_JOINT, "gripper_yaw", g.yaw_gain, yaw_kv, 20.0)

@@ -19,7 +19,14 @@ from grasprefine.sim.config import SimConfig
 from grasprefine.sim.grasp import STATE_SPEC, Perturbation, StepObserver, TrialRunner
 from grasprefine.sim.render import OverheadImage, SideViewRecorder, render_overhead
 from grasprefine.sim.scene import PARK_HEIGHT, build_model
-from grasprefine.types import GraspRect, GraspRefineError, GraspResult, SimulationError, TrialResult, WorldGrasp
+from grasprefine.types import (
+    GraspRect,
+    GraspRefineError,
+    GraspResult,
+    SimulationError,
+    TrialResult,
+    WorldGrasp,
+)
 
 
 class ObjectExcludedError(GraspRefineError):
@@ -63,7 +70,10 @@ class GraspSimulator:
     """
 
     def __init__(
-        self, obj: str | ObjectModel, config: SimConfig | None = None, object_config: ObjectConfig | None = None
+        self,
+        obj: str | ObjectModel,
+        config: SimConfig | None = None,
+        object_config: ObjectConfig | None = None,
     ) -> None:
         self.config = config or SimConfig()
         self.object = load_object(obj, object_config) if isinstance(obj, str) else obj

@@ -1,0 +1,36 @@
+"""Writing images and simulator outputs to disk."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import imageio.v2 as imageio
+import numpy as np
+
+from grasprefine.sim.render import OverheadImage
+from grasprefine.viz import depth_to_rgb
+
+
+def write_png(path: Path, image: np.ndarray) -> None:
+    """Write an (H, W) or (H, W, 3) uint8 image as PNG."""
+    imageio.imwrite(path, image)
+
+
+def write_overhead(image: OverheadImage, out_dir: Path) -> dict[str, Path]:
+    """Write ``rgb.png``, ``depth.npy`` (metres), ``depth.png``, ``mask.png`` and ``camera.json`` to ``out_dir``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {
+        "rgb": out_dir / "rgb.png",
+        "depth": out_dir / "depth.npy",
+        "depth_png": out_dir / "depth.png",
+        "mask": out_dir / "mask.png",
+        "camera": out_dir / "camera.json",
+    }
+    write_png(paths["rgb"], image.rgb)
+    np.save(paths["depth"], image.depth)
+    write_png(paths["depth_png"], depth_to_rgb(image.depth))
+    write_png(paths["mask"], (image.mask * 255).astype(np.uint8))
+    camera = image.camera.to_dict() | {"backend": image.backend}
+    paths["camera"].write_text(json.dumps(camera, indent=2) + "\n")
+    return paths

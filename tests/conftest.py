@@ -1,0 +1,25 @@
+"""Shared fixtures: simulators of primitive objects with known answers, and an isolated decomposition cache."""
+
+from __future__ import annotations
+
+import pytest
+
+from grasprefine.sim import GraspSimulator
+
+
+@pytest.fixture(autouse=True)
+def _isolated_cache(tmp_path_factory, monkeypatch):
+    """Convex decompositions go to a per-session temporary cache, never the user's."""
+    monkeypatch.setenv("GRASPREFINE_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "cache"))
+
+
+@pytest.fixture(scope="module")
+def cube_sim() -> GraspSimulator:
+    """A 4 cm cube settled at the table centre."""
+    return GraspSimulator("box:0.04x0.04x0.04")
+
+
+@pytest.fixture(scope="module")
+def bar_sim() -> GraspSimulator:
+    """A 20 cm × 3 cm × 3 cm bar along world x."""
+    return GraspSimulator("box:0.2x0.03x0.03")

@@ -1,0 +1,171 @@
+"""Physics against known answers: grasps that must succeed, misses that must score -1, and the gripper's limits."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from helpers import dexnet_meshes, rect_at
+
+from grasprefine.objects import DecompositionConfig, ObjectConfig
+from grasprefine.sim import GraspSimulator, GripperConfig, ObjectExcludedError, SimConfig, TrialConfig
+from grasprefine.types import GraspRect, Outcome
+
+
+def test_centred_grasp_on_a_cube_succeeds_with_little_rotation(cube_sim):
+    result = cube_sim.evaluate(rect_at(cube_sim, 0.0, 0.0, 0.0, 0.07), trials=3, seed=0)
+    assert result.success
+    assert len(result.trials) == 3
+    for trial in result.trials:
+        assert trial.success and trial.outcome is Outcome.LIFTED_STABLE
+        assert trial.rotation_deg < 5.0
+        assert trial.score > 0.97
+        assert trial.lift_m == pytest.approx(0.1, abs=0.01)
+        assert trial.final_opening_m == pytest.approx(0.04, abs=0.002)  # pads barely sink into the cube
+    assert result.score > 0.97
+
+
+def test_grasp_ten_centimetres_away_is_a_clean_miss(cube_sim):
+    result = cube_sim.evaluate(rect_at(cube_sim, 0.10, 0.0, 0.0, 0.07), trials=3, seed=0)
+    assert not result.success
+    for trial in result.trials:
+        assert trial.outcome is Outcome.NO_LIFT
+        assert not trial.touched
+        assert trial.score == -1.0
+    assert result.score == -1.0
+
+
+def test_miss_goes_down_to_the_table_but_not_into_it(cube_sim):
+    world = cube_sim.to_world(rect_at(cube_sim, 0.10, 0.0, 0.0, 0.07))
+    assert world.position[2] == pytest.approx(cube_sim.config.trial.table_clearance)
+    assert world.surface_height == 0.0
+
+
+def test_centred_bar_grasp_beats_a_grasp_near_its_end(bar_sim):
+    centred = bar_sim.evaluate(rect_at(bar_sim, 0.0, 0.0, 90.0, 0.06), trials=3, seed=0)
+    near_end = bar_sim.evaluate(rect_at(bar_sim, 0.088, 0.0, 90.0, 0.06), trials=3, seed=0)
+    assert centred.success
+    assert centred.score > near_end.score
+    mean_rotation = [np.mean([t.rotation_deg for t in r.trials]) for r in (centred, near_end)]
+    assert mean_rotation[0] < mean_rotation[1]
+
+
+def test_grasp_along_the_bar_cannot_close_around_it(bar_sim):
+    result = bar_sim.evaluate(rect_at(bar_sim, 0.0, 0.0, 0.0, 0.25), trials=1, seed=0)
+    assert result.world.clipped and result.world.opening == pytest.approx(0.11)
+    assert result.world.requested_opening > 0.2
+    assert not result.success
+
+
+def test_box_wider_than_the_opening_is_excluded():
+    sim = GraspSimulator("box:0.15x0.15x0.05")
+    assert sim.exceeds_gripper and sim.min_width_m == pytest.approx(0.15, abs=1e-3)
+    rect = rect_at(sim, 0.0, 0.0, 0.0, 0.11)
+    with pytest.raises(ObjectExcludedError, match="exceeds gripper opening"):
+        sim.evaluate(rect)
+    forced = sim.evaluate(rect, trials=3, seed=0, force=True)
+    assert not forced.success
+    assert all(t.outcome is Outcome.NO_LIFT for t in forced.trials)
+
+
+def test_grip_force_bounds_the_liftable_weight():
+    # A 1 kg block (9.8 N) with friction 1: two pads at 3 N hold at most ~6 N, two at 40 N up to ~80 N.
+    heavy = ObjectConfig(density=4000.0)
+    results = {}
+    for force in (3.0, 40.0):
+        sim = GraspSimulator("box:0.05x0.05x0.1", SimConfig(gripper=GripperConfig(grip_force=force)), heavy)
+        results[force] = sim.evaluate(rect_at(sim, 0.0, 0.0, 0.0, 0.08), trials=1, seed=0)
+    assert results[40.0].success
+    assert not results[3.0].success
+
+
+def test_same_grasps_in_two_orders_give_identical_json():
+    rects = [GraspRect(320, 240, 0, 80), GraspRect(323, 236, 30, 70), GraspRect(316, 243, -60, 90)]
+    sim = GraspSimulator("urdfs:1")
+    forward = [json.dumps(sim.evaluate(r, trials=3, seed=5).to_dict()) for r in rects]
+    backward = [json.dumps(sim.evaluate(r, trials=3, seed=5).to_dict()) for r in reversed(rects)]
+    assert forward == list(reversed(backward))
+    fresh = GraspSimulator("urdfs:1")
+    assert json.dumps(fresh.evaluate(rects[1], trials=3, seed=5).to_dict()) == forward[1]
+
+
+def test_trials_differ_by_their_seeded_perturbations(cube_sim):
+    result = cube_sim.evaluate(rect_at(cube_sim, 0.0, 0.0, 0.0, 0.07), trials=3, seed=1)
+    perturbations = [t.perturbation for t in result.trials]
+    assert len({json.dumps(p, sort_keys=True) for p in perturbations}) == 3
+    limits = cube_sim.config.trial
+    for p in perturbations:
+        assert abs(p["dx"]) <= limits.position_jitter and abs(p["dy"]) <= limits.position_jitter
+        assert abs(p["dyaw_deg"]) <= limits.yaw_jitter_deg
+        assert abs(p["friction_scale"] - 1.0) <= limits.friction_jitter
+    other_seed = cube_sim.evaluate(rect_at(cube_sim, 0.0, 0.0, 0.0, 0.07), trials=3, seed=2)
+    assert [t.perturbation for t in other_seed.trials] != perturbations
+
+
+def test_a_simulation_error_is_never_a_success():
+    # Any object speed counts as "shot away" with this limit: the grasp that succeeds above must now fail.
+    config = SimConfig(trial=TrialConfig(max_object_speed=-1.0))
+    sim = GraspSimulator("box:0.04x0.04x0.04", config)
+    result = sim.evaluate(rect_at(sim, 0.0, 0.0, 0.0, 0.07), trials=1, seed=0)
+    trial = result.trials[0]
+    assert trial.sim_error is not None and "shot away" in trial.sim_error
+    assert not trial.success and trial.score == -1.0
+
+
+def test_low_object_grasp_stays_above_the_table():
+    sim = GraspSimulator("box:0.1x0.03x0.008")
+    world = sim.to_world(rect_at(sim, 0.0, 0.0, 90.0, 0.06))
+    assert world.position[2] == pytest.approx(sim.config.trial.table_clearance)
+    assert world.surface_height == pytest.approx(0.008, abs=1e-3)
+
+
+def test_grasp_height_is_just_below_the_top(cube_sim):
+    world = cube_sim.to_world(rect_at(cube_sim, 0.0, 0.0, 0.0, 0.07))
+    assert world.surface_height == pytest.approx(0.04, abs=5e-4)
+    assert world.position[2] == pytest.approx(0.04 - cube_sim.config.trial.grasp_depth, abs=5e-4)
+    assert world.approach_height > world.surface_height
+    assert world.opening == pytest.approx(0.07, abs=1e-6)
+
+
+def test_settling_has_a_time_cap():
+    from grasprefine.sim import SceneConfig
+    from grasprefine.types import SimulationError
+
+    with pytest.raises(SimulationError, match="did not come to rest"):
+        GraspSimulator(
+            "box:0.04x0.04x0.04",
+            SimConfig(scene=SceneConfig(settle_min_time=0.0, settle_max_time=0.01, drop_height=0.05)),
+        )
+
+
+def test_grip_force_must_be_within_rg2_range():
+    with pytest.raises(ValueError, match="3–40 N"):
+        GripperConfig(grip_force=50.0)
+
+
+@pytest.mark.parametrize("spec", ["urdfs:0", "urdfs:7"])
+def test_urdf_object_settles_renders_and_can_be_grasped(spec):
+    sim = GraspSimulator(spec)
+    assert sim.settle.time_s < sim.config.scene.settle_max_time
+    assert sim.image.mask.sum() > 500
+    rows, cols = np.nonzero(sim.image.mask)
+    rect = GraspRect(cols.mean() + 0.5, rows.mean() + 0.5, 0.0, 100.0)
+    result = sim.evaluate(rect, trials=3, seed=0)
+    assert len(result.trials) == 3
+    assert all(-1.0 <= t.score <= 1.0 for t in result.trials)
+    assert all(t.sim_error is None for t in result.trials)
+    assert any(t.touched for t in result.trials)
+
+
+@pytest.mark.skipif(not dexnet_meshes(), reason="../shared/datasets/dexnet_kit is not beside the project")
+def test_dexnet_kit_mesh_settles_renders_and_can_be_grasped():
+    fast = ObjectConfig(decomposition=DecompositionConfig(preprocess_resolution=30, mcts_iterations=30))
+    sim = GraspSimulator(str(dexnet_meshes()[0]), object_config=fast)
+    assert sim.image.mask.sum() > 200
+    rows, cols = np.nonzero(sim.image.mask)
+    width_px = sim.min_width_m * sim.camera.fx / 0.65 + 20
+    rect = GraspRect(cols.mean() + 0.5, rows.mean() + 0.5, math.degrees(0.0), width_px)
+    result = sim.evaluate(rect, trials=3, seed=0)
+    assert len(result.trials) == 3 and all(t.sim_error is None for t in result.trials)
