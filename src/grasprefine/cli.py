@@ -15,11 +15,16 @@ import typer
 
 from grasprefine.types import GraspRect, GraspRefineError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, help=__doc__.split("\n\n")[0])
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="grasprefine: propose parallel-jaw grasps from an overhead image, test them in MuJoCo, refine failures.",
+)
 
 ObjectArg = Annotated[
     str,
     typer.Argument(
+        metavar="OBJECT",
         help="Object: urdfs:N, box:LxWxH, cylinder:RxH (metres) or a path to an .obj/.stl/.ply mesh in metres."
     ),
 ]
