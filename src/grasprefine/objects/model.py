@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import trimesh
-from scipy.spatial import ConvexHull, QhullError
+from scipy.spatial import QhullError
 
 from grasprefine.types import ObjectError
 
@@ -130,9 +130,7 @@ def _convex_hull(vertices: np.ndarray) -> trimesh.Trimesh | None:
     if len(vertices) < 4:
         return None
     try:
-        hull = ConvexHull(vertices)
-    except QhullError:
+        hull = trimesh.convex.convex_hull(vertices)
+    except (QhullError, ValueError):
         return None
-    mesh = trimesh.Trimesh(vertices=vertices, faces=hull.simplices, process=True)
-    mesh.fix_normals()
-    return mesh
+    return hull if hull.volume > 0 else None
