@@ -163,8 +163,10 @@ def main() -> None:
         (_rates([m[r][0] for m in many]), _rates([m[r][1] for m in many])) for r in range(args.repeats)
     ]
     trials_total = sum(r[0][0] for r in one[:1])
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, {_cpu_name()}; "
-          f"mujoco {mujoco.__version__}; {trials_total} trials per run, {args.repeats} runs")
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cores, {_cpu_name()}; "
+        f"mujoco {mujoco.__version__}; {trials_total} trials per run, {args.repeats} runs"
+    )
     print()
     print("| run | trials/s | bound trials/s (rollout) | steps/s | bound steps/s | trials/s ÷ bound |")
     print("|---|---|---|---|---|---|")

@@ -25,7 +25,7 @@ ObjectArg = Annotated[
     str,
     typer.Argument(
         metavar="OBJECT",
-        help="Object: urdfs:N, box:LxWxH, cylinder:RxH (metres) or a path to an .obj/.stl/.ply mesh in metres."
+        help="Object: urdfs:N, box:LxWxH, cylinder:RxH (metres) or a path to an .obj/.stl/.ply mesh in metres.",
     ),
 ]
 BackendOpt = Annotated[

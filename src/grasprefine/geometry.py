@@ -102,3 +102,14 @@ def min_caliper_width(points_xy: np.ndarray) -> tuple[float, float]:
     widths = extents.max(axis=0) - extents.min(axis=0)
     best = int(np.argmin(widths))
     return float(widths[best]), float(math.atan2(normals[best, 1], normals[best, 0]))
+
+
+def rect_iou(a: GraspRect, b: GraspRect, jaw_size_px: float) -> float:
+    """Intersection over union of two grasp rectangles drawn with the same jaw size (pixels)."""
+    import cv2
+
+    corners_a = rect_corners(a, jaw_size_px).astype(np.float32)
+    corners_b = rect_corners(b, jaw_size_px).astype(np.float32)
+    intersection, _ = cv2.intersectConvexConvex(corners_a, corners_b)
+    union = a.w * jaw_size_px + b.w * jaw_size_px - intersection
+    return float(intersection / union) if union > 0 else 0.0

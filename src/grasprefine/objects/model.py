@@ -133,4 +133,5 @@ def _convex_hull(vertices: np.ndarray) -> trimesh.Trimesh | None:
         hull = trimesh.convex.convex_hull(vertices)
     except (QhullError, ValueError):
         return None
-    return hull if hull.volume > 0 else None
+    with np.errstate(invalid="ignore", divide="ignore"):  # a flat hull has zero volume and no centroid
+        return hull if hull.volume > 0 else None

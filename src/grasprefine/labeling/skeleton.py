@@ -1,0 +1,80 @@
+"""Keypoints on the shape's skeleton (medial axis), each with the radius of its inscribed circle.
+
+The skeleton is scikit-image's thinning of the shape (one pixel wide, on the medial axis up to a pixel) and
+the inscribed radius at a skeleton pixel is its Euclidean distance to the background (OpenCV's exact distance
+transform). ``skimage.morphology.medial_axis`` gives the same axis but costs ≈ 30 ms per image in building its
+lookup table; thinning plus the distance transform costs ≈ 2 ms.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.ndimage import convolve
+from skimage.morphology import skeletonize
+
+from grasprefine.labeling.config import LabelerConfig
+
+_PAD = 2
+
+
+@dataclass(frozen=True)
+class Keypoints:
+    """Skeleton keypoints.
+
+    Attributes:
+        centres: (k, 2) keypoint positions (column, row), pixel-centre convention.
+        radii: (k,) inscribed-circle radius at each keypoint, pixels.
+        kinds: (k,) ``junction``, ``end`` or ``branch`` (a sample along a branch).
+        skeleton: (H, W) bool skeleton of the shape.
+    """
+
+    centres: np.ndarray
+    radii: np.ndarray
+    kinds: np.ndarray
+    skeleton: np.ndarray
+
+
+def find_keypoints(shape: np.ndarray, config: LabelerConfig) -> Keypoints:
+    """Skeleton keypoints of ``shape``: junctions and ends first, then samples every ≈ spacing along branches.
+
+    Skeleton points whose inscribed radius is under ``min_keypoint_radius_px`` (spurs into corners and noise)
+    are ignored. Sampling is greedy: a point is kept if no kept keypoint lies within the spacing.
+    """
+    scale = config.scale(shape.shape[1])
+    skeleton = np.zeros(shape.shape, dtype=bool)
+    radius = np.zeros(shape.shape)
+    rows, cols = np.nonzero(shape)
+    if rows.size == 0:
+        return Keypoints(np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype="<U8"), skeleton)
+    top, left = max(rows.min() - _PAD, 0), max(cols.min() - _PAD, 0)
+    bottom, right = rows.max() + _PAD + 1, cols.max() + _PAD + 1
+    crop = shape[top:bottom, left:right]
+    skeleton[top:bottom, left:right] = skeletonize(crop)
+    radius[top:bottom, left:right] = cv2.distanceTransform(crop.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    skeleton &= radius >= config.min_keypoint_radius_px * scale
+
+    ring = np.array([[1, 1, 1], [1, 0, 1], [1, 1, 1]])
+    neighbours = convolve(skeleton[top:bottom, left:right].astype(np.int32), ring, mode="constant")
+    rows, cols = np.nonzero(skeleton)
+    count = neighbours[rows - top, cols - left]
+    kinds = np.where(count >= 3, 0, np.where(count <= 1, 1, 2))  # 0 junction, 1 end, 2 branch
+    # Junctions, then ends, then branch points from the widest: the centre of a shape comes before its spurs.
+    order = np.lexsort((cols, rows, -radius[rows, cols], kinds))
+    spacing = config.keypoint_spacing_px * scale
+    special_spacing = 3.0 * scale
+    chosen: list[int] = []
+    for index in order:
+        point = np.array([cols[index], rows[index]], dtype=float)
+        limit = special_spacing if kinds[index] < 2 else spacing
+        if chosen:
+            kept = np.stack([cols[chosen], rows[chosen]], axis=1)
+            if np.min(np.hypot(*(kept - point).T)) < limit:
+                continue
+        chosen.append(int(index))
+    chosen_rows, chosen_cols = rows[chosen], cols[chosen]
+    centres = np.stack([chosen_cols + 0.5, chosen_rows + 0.5], axis=1).astype(float)
+    names = np.array(["junction", "end", "branch"])[kinds[chosen]]
+    return Keypoints(centres, radius[chosen_rows, chosen_cols], names, skeleton)
