@@ -119,6 +119,85 @@ def grasp(
     )
 
 
+def _slug(spec: str) -> str:
+    """A folder name for an object: a mesh file's stem, or the specification with ':' replaced."""
+    return Path(spec).stem if Path(spec).expanduser().is_file() else spec.replace(":", "_")
+
+
+@app.command()
+def label(
+    obj: ObjectArg,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the candidates as a JSON list.")] = False,
+    out: Annotated[Path | None, typer.Option(help="Folder for overlay.png (default runs/label/OBJECT).")] = None,
+    camera_backend: BackendOpt = "auto",
+) -> None:
+    """Propose geometric grasp candidates for OBJECT from its overhead image; draw them on overlay.png."""
+    from grasprefine.evaluation import label_simulator_image
+    from grasprefine.outputs import write_png
+    from grasprefine.viz import draw_grasps
+
+    sim = _simulator(obj, camera_backend)
+    labels = label_simulator_image(sim)
+    folder = out or Path("runs") / "label" / _slug(obj)
+    folder.mkdir(parents=True, exist_ok=True)
+    jaw = labels.jaw.pad_width_px if labels.jaw else 10.0
+    write_png(folder / "overlay.png", draw_grasps(sim.image.rgb, [c.rect for c in labels.candidates], jaw))
+    if as_json:
+        typer.echo(json.dumps([c.to_dict() for c in labels.candidates]))
+        return
+    typer.echo(f"{obj}: {len(labels.candidates)} candidates" + (f" ({labels.reason})" if labels.reason else ""))
+    for index, candidate in enumerate(labels.candidates):
+        x, y, theta, w = candidate.rect.as_tuple()
+        typer.echo(
+            f"  {index:3d}: x {x:6.1f}  y {y:6.1f}  θ {theta:+6.1f}°  w {w:5.1f} px  "
+            f"({candidate.keypoint_kind}, normal deviation {candidate.normal_deviation_deg:.1f}°)"
+        )
+    typer.echo(f"overlay: {folder / 'overlay.png'}")
+
+
+@app.command()
+def evaluate(
+    obj: ObjectArg,
+    trials: Annotated[int, typer.Option(min=1, help="Trials per candidate.")] = 3,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the trial perturbations.")] = 0,
+    workers: Annotated[int | None, typer.Option(min=1, help="Threads for the trials (default: one per core).")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    out: Annotated[Path | None, typer.Option(help="Folder for overlay.png (default runs/evaluate/OBJECT).")] = None,
+    camera_backend: BackendOpt = "auto",
+) -> None:
+    """Label OBJECT, try every candidate in simulation, and classify the object."""
+    from grasprefine.evaluation import evaluate_object
+    from grasprefine.outputs import write_png
+    from grasprefine.sim import CameraConfig, SimConfig
+    from grasprefine.viz import OUTCOME_COLOURS, draw_grasps
+
+    config = SimConfig(camera=CameraConfig(backend=camera_backend))
+    evaluation, sim, labels = evaluate_object(obj, trials=trials, seed=seed, workers=workers, sim_config=config)
+    if sim is not None:
+        folder = out or Path("runs") / "evaluate" / _slug(obj)
+        folder.mkdir(parents=True, exist_ok=True)
+        colours = [OUTCOME_COLOURS[min(r.trials, key=lambda t: t.score).outcome] for r in evaluation.results]
+        jaw = labels.jaw.pad_width_px if labels is not None and labels.jaw else 10.0
+        write_png(
+            folder / "overlay.png", draw_grasps(sim.image.rgb, [c.rect for c in evaluation.candidates], jaw, colours)
+        )
+    if as_json:
+        typer.echo(json.dumps(evaluation.to_dict()))
+        return
+    typer.echo(f"{obj}: {evaluation.object_class}" + (f" ({evaluation.reason})" if evaluation.reason else ""))
+    for index, (candidate, result) in enumerate(zip(evaluation.candidates, evaluation.results, strict=True)):
+        x, y, theta, w = candidate.rect.as_tuple()
+        outcomes = ", ".join(t.outcome.value for t in result.trials)
+        typer.echo(
+            f"  {index:3d}: ({x:6.1f}, {y:6.1f}, {theta:+6.1f}°, {w:5.1f} px)  {outcomes:45s} "
+            f"score {result.score:+.3f}{'  ✓' if result.success else ''}"
+        )
+    if sim is not None:
+        typer.echo(f"overlay: {folder / 'overlay.png'}")
+    if evaluation.object_class == "error":
+        raise typer.Exit(code=2)
+
+
 @app.command()
 def demo(
     out: Annotated[Path, typer.Option("--out", help="Folder for the demo report.")] = Path("runs/demo"),

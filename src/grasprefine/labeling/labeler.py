@@ -204,7 +204,7 @@ def _pairs_at_keypoint(
     dev2 = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", axis, n2), -1, 1)))
     deviation = np.maximum(dev1, dev2)
     opening = length + config.opening_margin_px * scale
-    keep = opposite & (deviation <= config.antipodal_tolerance_deg) & (opening <= jaw.max_opening_px) & (length > 0)
+    keep = opposite & (deviation <= config.antipodal_tolerance_deg) & (opening <= jaw.max_opening_px + 2 * tolerance)
     if not keep.any():
         return []
     keep = np.flatnonzero(keep)
@@ -217,25 +217,31 @@ def _pairs_at_keypoint(
     rank_in_bin = np.arange(len(order)) - np.searchsorted(bins[order], bins[order])
     shortlist = order[rank_in_bin < _SHORTLIST_PER_BIN]
     k = keep[shortlist]
-    passes = _inside_fraction(p1[k], p2[k], mask) >= config.min_inside_fraction
-    passes &= _footprints_clear(p1[k], p2[k], axis[k], mask, jaw, config.opening_margin_px * scale, config)
+    # The jaws close along the grasp line: measure the silhouette along it (the simplified polygon cuts
+    # corners of curved outlines by a pixel or two), then check the gripper against the measured contacts.
+    c1, c2, on_object = _silhouette_contacts((p1[k] + p2[k]) / 2.0, axis[k], mask, jaw.max_opening_px)
+    width = np.hypot(*(c2 - c1).T)
+    margin = config.opening_margin_px * scale
+    passes = on_object & (width + margin <= jaw.max_opening_px)
+    passes &= _inside_fraction(c1, c2, mask) >= config.min_inside_fraction
+    passes &= _footprints_clear(c1, c2, axis[k], mask, jaw, margin, config)
     best: dict[int, int] = {}
-    for position in shortlist[passes]:  # in bin order, cheapest first within each bin
-        best.setdefault(int(bins[position]), int(position))
+    for row in np.flatnonzero(passes):  # in bin order, cheapest first within each bin
+        best.setdefault(int(bins[shortlist[row]]), int(row))
     candidates = []
-    for position in sorted(best.values()):
-        k = keep[position]
-        middle = (p1[k] + p2[k]) / 2.0
+    for row in sorted(best.values()):
+        position = shortlist[row]
+        middle = (c1[row] + c2[row]) / 2.0
         candidates.append(
             Candidate(
-                rect=GraspRect(float(middle[0]), float(middle[1]), float(theta[position]), float(opening[k])),
+                rect=GraspRect(float(middle[0]), float(middle[1]), float(theta[position]), float(width[row] + margin)),
                 keypoint=(float(centre[0]), float(centre[1])),
                 keypoint_kind=str(keypoints.kinds[index]),
                 keypoint_radius_px=radius,
-                contacts=(tuple(map(float, p1[k])), tuple(map(float, p2[k]))),
-                contact_distance_px=float(length[k]),
-                normal_deviation_deg=float(deviation[k]),
-                opposite_angle_deg=float(np.degrees(np.arccos(np.clip(cos_opposite[k], -1, 1)))),
+                contacts=(tuple(map(float, c1[row])), tuple(map(float, c2[row]))),
+                contact_distance_px=float(width[row]),
+                normal_deviation_deg=float(deviation[keep[position]]),
+                opposite_angle_deg=float(np.degrees(np.arccos(np.clip(cos_opposite[keep[position]], -1, 1)))),
                 cost=float(cost[position]),
             )
         )
@@ -250,6 +256,28 @@ def _lookup(mask: np.ndarray, points: np.ndarray) -> np.ndarray:
     values = np.ones(cols.shape, dtype=bool)
     values[inside] = mask[rows[inside], cols[inside]]
     return values
+
+
+def _silhouette_contacts(
+    middle: np.ndarray, axis: np.ndarray, mask: np.ndarray, reach: float, step: float = 0.25
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where the line through ``middle`` along ±``axis`` first leaves the object, on each side.
+
+    Returns the two contacts (n, 2) and whether ``middle`` is on the object at all.
+    """
+    t = np.arange(0.0, reach / 2.0 + step, step)
+    exits = []
+    for sign in (-1.0, 1.0):
+        points = middle[:, None, :] + sign * t[None, :, None] * axis[:, None, :]
+        cols, rows = np.floor(points[..., 0]).astype(int), np.floor(points[..., 1]).astype(int)
+        inside = (cols >= 0) & (cols < mask.shape[1]) & (rows >= 0) & (rows < mask.shape[0])
+        on = np.zeros(cols.shape, dtype=bool)
+        on[inside] = mask[rows[inside], cols[inside]]
+        first_off = np.where((~on).any(axis=1), np.argmax(~on, axis=1), len(t) - 1)
+        exit_t = np.maximum(t[first_off] - step / 2.0, 0.0)
+        exits.append((middle + sign * exit_t[:, None] * axis, on[:, 0]))
+    (c1, on_middle), (c2, _) = exits
+    return c1, c2, on_middle
 
 
 def _inside_fraction(p1: np.ndarray, p2: np.ndarray, mask: np.ndarray, samples: int = 11) -> np.ndarray:

@@ -8,6 +8,7 @@ lookup table; thinning plus the distance transform costs ≈ 2 ms.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -41,7 +42,8 @@ def find_keypoints(shape: np.ndarray, config: LabelerConfig) -> Keypoints:
     """Skeleton keypoints of ``shape``: junctions and ends first, then samples every ≈ spacing along branches.
 
     Skeleton points whose inscribed radius is under ``min_keypoint_radius_px`` (spurs into corners and noise)
-    are ignored. Sampling is greedy: a point is kept if no kept keypoint lies within the spacing.
+    are ignored. Sampling is greedy: a point is kept if no kept keypoint lies within the spacing. Keypoints
+    whose circle lies inside a larger keypoint's circle are dropped (spurs near a wide centre).
     """
     scale = config.scale(shape.shape[1])
     skeleton = np.zeros(shape.shape, dtype=bool)
@@ -74,7 +76,24 @@ def find_keypoints(shape: np.ndarray, config: LabelerConfig) -> Keypoints:
             if np.min(np.hypot(*(kept - point).T)) < limit:
                 continue
         chosen.append(int(index))
+    chosen = _drop_contained(chosen, cols, rows, radius[rows, cols], tolerance=scale)
     chosen_rows, chosen_cols = rows[chosen], cols[chosen]
     centres = np.stack([chosen_cols + 0.5, chosen_rows + 0.5], axis=1).astype(float)
     names = np.array(["junction", "end", "branch"])[kinds[chosen]]
     return Keypoints(centres, radius[chosen_rows, chosen_cols], names, skeleton)
+
+
+def _drop_contained(
+    chosen: list[int], cols: np.ndarray, rows: np.ndarray, radii: np.ndarray, tolerance: float
+) -> list[int]:
+    """Drop keypoints whose inscribed circle lies inside a larger keypoint's circle (within ``tolerance`` px):
+    they sit on spurs of the skeleton and would only propose off-centre copies of the larger one's grasps."""
+    kept: list[int] = []
+    for index in sorted(chosen, key=lambda i: (-radii[i], rows[i], cols[i])):
+        inside = any(
+            math.hypot(cols[index] - cols[k], rows[index] - rows[k]) + radii[index] <= radii[k] + tolerance
+            for k in kept
+        )
+        if not inside:
+            kept.append(index)
+    return sorted(kept, key=chosen.index)

@@ -129,9 +129,9 @@ def _convex_hull(vertices: np.ndarray) -> trimesh.Trimesh | None:
     """Convex hull of a point set, or None when the points span no volume."""
     if len(vertices) < 4:
         return None
-    try:
-        hull = trimesh.convex.convex_hull(vertices)
-    except (QhullError, ValueError):
-        return None
     with np.errstate(invalid="ignore", divide="ignore"):  # a flat hull has zero volume and no centroid
+        try:
+            hull = trimesh.convex.convex_hull(vertices)
+        except (QhullError, ValueError):
+            return None
         return hull if hull.volume > 0 else None

@@ -59,7 +59,7 @@ class TrialRunner:
     """Runs grasp trials on one compiled scene, from its settled state.
 
     Args:
-        model: the compiled scene (its friction is changed per trial and restored).
+        model: the compiled scene (its friction is changed during a trial and restored after it).
         ids: the scene's resolved ids.
         config: simulator settings.
         settled_state: the object at rest, as saved by ``mj_getState(..., mjSTATE_INTEGRATION)``.
@@ -96,11 +96,13 @@ class TrialRunner:
     def run(self, grasp: WorldGrasp, perturbation: Perturbation, observer: StepObserver | None = None) -> TrialResult:
         """Execute one trial of ``grasp`` under ``perturbation``; ``observer`` is called after every step."""
         self._reset(grasp, perturbation)
-        trial = self.config.trial
-        touched = self._descend(grasp, observer)
-        touched |= self._close(grasp, observer)
-        max_lift, touched_late = self._lift_and_hold(grasp, observer)
-        return self._measure(touched or touched_late, max_lift, perturbation, trial)
+        try:
+            touched = self._descend(grasp, observer)
+            touched |= self._close(grasp, observer)
+            max_lift, touched_late = self._lift_and_hold(grasp, observer)
+            return self._measure(touched or touched_late, max_lift, perturbation, self.config.trial)
+        finally:
+            self.model.geom_friction[self._friction_geoms, 0] = self._base_friction
 
     # -- phases -------------------------------------------------------------------------------------------
 

@@ -6,8 +6,12 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
+import os
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -88,6 +92,7 @@ class GraspSimulator:
         self.camera = self.image.camera
         self._runner = TrialRunner(self.model, self.ids, self.config, self._settled_state)
         self._min_width = self._footprint_min_width(data)
+        self._thread_runners: list[TrialRunner] = []
 
     @property
     def name(self) -> str:
@@ -196,9 +201,13 @@ class GraspSimulator:
         self, world: WorldGrasp, seed: int, trial_index: int, observer: StepObserver | None = None
     ) -> TrialResult:
         """Run trial ``trial_index`` of ``world`` with the perturbation drawn from ``(seed, trial_index)``."""
-        perturbation = Perturbation.draw(self.config.trial, seed, trial_index)
-        result = self._runner.run(world, perturbation, observer)
-        return dataclasses.replace(result, seed=seed)
+        return self._trial(self._runner, world, seed, trial_index, observer)
+
+    def _trial(
+        self, runner: TrialRunner, world: WorldGrasp, seed: int, index: int, observer: StepObserver | None = None
+    ) -> TrialResult:
+        perturbation = Perturbation.draw(self.config.trial, seed, index)
+        return dataclasses.replace(runner.run(world, perturbation, observer), seed=seed)
 
     def evaluate(self, rect: GraspRect, trials: int = 3, seed: int = 0, force: bool = False) -> GraspResult:
         """``trials`` seeded trials of ``rect``; the grasp succeeds only if all succeed.
@@ -210,9 +219,44 @@ class GraspSimulator:
             raise ValueError(f"trials must be at least 1, got {trials}")
         if self.exceeds_gripper and not force:
             raise ObjectExcludedError(self.name, self._min_width, self.config.gripper.max_opening)
-        world = self.to_world(rect)
-        results = tuple(self.run_trial(world, seed, i) for i in range(trials))
-        return GraspResult(rect, world, results)
+        return self._evaluate_world(self._runner, rect, self.to_world(rect), trials, seed)
+
+    def evaluate_many(
+        self,
+        rects: Sequence[GraspRect],
+        trials: int = 3,
+        seed: int = 0,
+        workers: int | None = None,
+        force: bool = False,
+    ) -> list[GraspResult]:
+        """:meth:`evaluate` for many rectangles, spread over ``workers`` threads (default: one per core).
+
+        Each thread has its own copy of the model (trials change its friction) and its own data; MuJoCo
+        releases the GIL while stepping. Results are in the order of ``rects`` and identical to serial ones.
+        """
+        if self.exceeds_gripper and not force:
+            raise ObjectExcludedError(self.name, self._min_width, self.config.gripper.max_opening)
+        workers = max(1, min(workers or os.cpu_count() or 1, len(rects)))
+        if workers == 1:
+            return [self.evaluate(rect, trials, seed, force=True) for rect in rects]
+        while len(self._thread_runners) < workers:
+            model = copy.copy(self.model)
+            self._thread_runners.append(TrialRunner(model, self.ids, self.config, self._settled_state))
+        worlds = [self.to_world(rect) for rect in rects]
+        shards = [list(range(w, len(rects), workers)) for w in range(workers)]
+
+        def run_shard(shard: list[int], runner: TrialRunner) -> list[tuple[int, GraspResult]]:
+            return [(i, self._evaluate_world(runner, rects[i], worlds[i], trials, seed)) for i in shard]
+
+        with ThreadPoolExecutor(workers) as pool:
+            done = pool.map(run_shard, shards, self._thread_runners[:workers])
+            ordered = dict(pair for shard in done for pair in shard)
+        return [ordered[i] for i in range(len(rects))]
+
+    def _evaluate_world(
+        self, runner: TrialRunner, rect: GraspRect, world: WorldGrasp, trials: int, seed: int
+    ) -> GraspResult:
+        return GraspResult(rect, world, tuple(self._trial(runner, world, seed, i) for i in range(trials)))
 
     def record_video(self, rect: GraspRect, path: str, seed: int = 0, fps: float = 30.0) -> TrialResult:
         """Run trial 0 of ``rect`` while filming it from the side; writes the clip to ``path``."""
