@@ -31,7 +31,7 @@ class LabelerConfig:
         min_straight_edge_px: contacts: a contact must lie on a simplified-contour edge at least this long, pixels.
         contact_step_px: contacts: spacing of the contour samples that are tried as contacts, pixels.
         opening_margin_px: the opening is the contact distance plus this margin (half on each side), pixels.
-        max_footprint_overlap: a finger footprint outside its contact may overlap the object by this fraction.
+        max_footprint_overlap: a finger footprint at its open position may overlap the object by this fraction.
         min_inside_fraction: at least this fraction of the grasp line between the contacts lies on the object.
         direction_bin_deg: per keypoint, only the most antipodal pair in each grasp-direction bin is kept, degrees.
         dedup_iou: a candidate whose rectangle overlaps a better one by more than this IoU is a duplicate.
@@ -53,7 +53,7 @@ class LabelerConfig:
     min_straight_edge_px: float = 5.0
     contact_step_px: float = 1.0
     opening_margin_px: float = 12.0
-    max_footprint_overlap: float = 0.05
+    max_footprint_overlap: float = 0.1
     min_inside_fraction: float = 0.9
     direction_bin_deg: float = 10.0
     dedup_iou: float = 0.5

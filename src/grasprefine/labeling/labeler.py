@@ -298,15 +298,14 @@ def _footprints_clear(
     margin: float,
     config: LabelerConfig,
 ) -> np.ndarray:
-    """Whether both fingers' paths are clear of the object outside their contacts.
+    """Whether both finger footprints at the open position are clear of the object.
 
-    Each finger sweeps from its open position (half the margin beyond the contact, plus its thickness) back
-    to the contact; the swept footprint, pad width across, may overlap the object by at most
-    ``max_footprint_overlap``.
+    A footprint is the pad (thickness along the axis, width across) placed half the margin beyond its
+    contact; it may overlap the object by at most ``max_footprint_overlap`` of its area.
     """
     across = np.stack([-axis[:, 1], axis[:, 0]], axis=1)
-    along = np.linspace(1.0, margin / 2.0 + jaw.pad_thickness_px, 6)
-    side = np.linspace(-jaw.pad_width_px / 2.0, jaw.pad_width_px / 2.0, 5)
+    along = np.linspace(margin / 2.0, margin / 2.0 + jaw.pad_thickness_px, 4)
+    side = np.linspace(-jaw.pad_width_px / 2.0, jaw.pad_width_px / 2.0, 7)
     grid_along, grid_side = np.meshgrid(along, side, indexing="ij")
     grid_along, grid_side = grid_along.ravel(), grid_side.ravel()
     clear = np.ones(len(p1), dtype=bool)

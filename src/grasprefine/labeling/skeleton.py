@@ -70,9 +70,14 @@ def find_keypoints(shape: np.ndarray, config: LabelerConfig) -> Keypoints:
     chosen: list[int] = []
     for index in order:
         point = np.array([cols[index], rows[index]], dtype=float)
-        limit = special_spacing if kinds[index] < 2 else spacing
-        if chosen:
-            kept = np.stack([cols[chosen], rows[chosen]], axis=1)
+        if kinds[index] < 2:
+            others, limit = chosen, special_spacing
+        else:
+            # Branch samples keep their spacing from junctions and each other, not from the ends: on a short
+            # branch the widest point between two ends is still a keypoint.
+            others, limit = [i for i in chosen if kinds[i] != 1], spacing
+        if others:
+            kept = np.stack([cols[others], rows[others]], axis=1)
             if np.min(np.hypot(*(kept - point).T)) < limit:
                 continue
         chosen.append(int(index))

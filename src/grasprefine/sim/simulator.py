@@ -10,13 +10,20 @@ import copy
 import dataclasses
 import math
 import os
+from collections import deque
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
-from grasprefine.geometry import min_caliper_width, pixel_to_world, pixels_to_metres, rect_corners
+from grasprefine.geometry import (
+    min_caliper_width,
+    pixel_to_world,
+    pixels_to_metres,
+    quat_geodesic_angle,
+    rect_corners,
+)
 from grasprefine.objects import ObjectConfig, ObjectModel, load_object
 from grasprefine.sim._mujoco import mujoco
 from grasprefine.sim.config import SimConfig
@@ -92,7 +99,9 @@ class GraspSimulator:
         self.camera = self.image.camera
         self._runner = TrialRunner(self.model, self.ids, self.config, self._settled_state)
         self._min_width = self._footprint_min_width(data)
-        self._thread_runners: list[TrialRunner] = []
+        self._extra_runners: list[TrialRunner] = []
+        self._thread_pool: ThreadPoolExecutor | None = None
+        self._pool_size = 0
 
     @property
     def name(self) -> str:
@@ -102,7 +111,9 @@ class GraspSimulator:
     # -- set-up -------------------------------------------------------------------------------------------
 
     def _settle(self, data: mujoco.MjData) -> SettleReport:
-        """Drop the object and step until no point of it moves faster than ``settle_speed``.
+        """Drop the object and step until it is at rest: no point of it moves faster than ``settle_speed``,
+        either at this instant or on average over the last 0.1 s (light objects on an edge can chatter in
+        place, with an instantaneous speed that never decays while their pose stays put).
 
         The gripper is parked out of the camera's view meanwhile.
         """
@@ -113,22 +124,32 @@ class GraspSimulator:
         data.ctrl[ids.actuators[:4]] = park
         data.ctrl[ids.actuators[4]] = self.config.gripper.max_opening
         check_every = 10
-        # Bound on the speed of any point of the object: |v| + |ω| r, r its largest distance from the centre of mass.
+        window = 5  # checks, i.e. 0.1 s at the 2 ms default timestep
+        # Speed bound of any point of the object: |v| + |ω| r, r its largest distance from the centre of mass.
         radius = float(np.linalg.norm(self.object.vertices - self.object.mass_properties().com, axis=1).max())
         max_steps = math.ceil(scene.settle_max_time / model.opt.timestep)
         min_steps = math.ceil(scene.settle_min_time / model.opt.timestep)
+        poses: deque[np.ndarray] = deque(maxlen=window + 1)
         for step in range(1, max_steps + 1):
             mujoco.mj_step(model, data)
-            if step % check_every or step < min_steps:
+            if step % check_every:
                 continue
+            pose = data.qpos[ids.object_qpos].copy()
             velocity = data.qvel[ids.object_qvel]
-            if not np.isfinite(velocity).all():
+            if not (np.isfinite(velocity).all() and np.isfinite(pose).all()):
                 raise SimulationError(f"object {self.name!r}: physics diverged while settling")
-            if np.linalg.norm(velocity[:3]) + np.linalg.norm(velocity[3:]) * radius < scene.settle_speed:
-                pos = data.qpos[ids.object_qpos]
-                if pos[2] < -0.02 or np.linalg.norm(pos[:2]) > 0.25:
+            poses.append(pose)
+            if step < min_steps:
+                continue
+            instant = np.linalg.norm(velocity[:3]) + np.linalg.norm(velocity[3:]) * radius
+            average = math.inf
+            if len(poses) == poses.maxlen:
+                moved = np.linalg.norm(pose[:3] - poses[0][:3]) + quat_geodesic_angle(poses[0][3:], pose[3:]) * radius
+                average = moved / (window * check_every * model.opt.timestep)
+            if min(instant, average) < scene.settle_speed:
+                if pose[2] < -0.02 or np.linalg.norm(pose[:2]) > 0.25:
                     raise SimulationError(f"object {self.name!r} fell off or rolled away while settling")
-                return SettleReport(step * model.opt.timestep, tuple(pos[:3]), tuple(pos[3:]))
+                return SettleReport(step * model.opt.timestep, tuple(pose[:3]), tuple(pose[3:]))
         raise SimulationError(
             f"object {self.name!r} did not come to rest within {scene.settle_max_time} s "
             f"(speed still above {scene.settle_speed})"
@@ -209,17 +230,18 @@ class GraspSimulator:
         perturbation = Perturbation.draw(self.config.trial, seed, index)
         return dataclasses.replace(runner.run(world, perturbation, observer), seed=seed)
 
-    def evaluate(self, rect: GraspRect, trials: int = 3, seed: int = 0, force: bool = False) -> GraspResult:
+    def evaluate(
+        self, rect: GraspRect, trials: int = 3, seed: int = 0, force: bool = False, first_trial: int = 0
+    ) -> GraspResult:
         """``trials`` seeded trials of ``rect``; the grasp succeeds only if all succeed.
+
+        Trials are numbered ``first_trial … first_trial + trials - 1``; trial ``i`` meets the perturbation
+        drawn from ``(seed, i)``, so later numbers give fresh trials (e.g. to verify a refined grasp).
 
         Raises:
             ObjectExcludedError: the object exceeds the gripper's opening in every direction (unless ``force``).
         """
-        if trials < 1:
-            raise ValueError(f"trials must be at least 1, got {trials}")
-        if self.exceeds_gripper and not force:
-            raise ObjectExcludedError(self.name, self._min_width, self.config.gripper.max_opening)
-        return self._evaluate_world(self._runner, rect, self.to_world(rect), trials, seed)
+        return self.evaluate_many([rect], trials, seed, workers=1, force=force, first_trial=first_trial)[0]
 
     def evaluate_many(
         self,
@@ -228,35 +250,54 @@ class GraspSimulator:
         seed: int = 0,
         workers: int | None = None,
         force: bool = False,
+        first_trial: int = 0,
     ) -> list[GraspResult]:
-        """:meth:`evaluate` for many rectangles, spread over ``workers`` threads (default: one per core).
+        """:meth:`evaluate` for many rectangles, their trials spread over ``workers`` threads (default: one
+        per core, at most one per trial).
 
         Each thread has its own copy of the model (trials change its friction) and its own data; MuJoCo
         releases the GIL while stepping. Results are in the order of ``rects`` and identical to serial ones.
         """
+        if trials < 1:
+            raise ValueError(f"trials must be at least 1, got {trials}")
         if self.exceeds_gripper and not force:
             raise ObjectExcludedError(self.name, self._min_width, self.config.gripper.max_opening)
-        workers = max(1, min(workers or os.cpu_count() or 1, len(rects)))
-        if workers == 1:
-            return [self.evaluate(rect, trials, seed, force=True) for rect in rects]
-        while len(self._thread_runners) < workers:
-            model = copy.copy(self.model)
-            self._thread_runners.append(TrialRunner(model, self.ids, self.config, self._settled_state))
         worlds = [self.to_world(rect) for rect in rects]
-        shards = [list(range(w, len(rects), workers)) for w in range(workers)]
+        jobs = [(i, t) for i in range(len(rects)) for t in range(first_trial, first_trial + trials)]
+        workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
+        runners = self._runners(workers)
 
-        def run_shard(shard: list[int], runner: TrialRunner) -> list[tuple[int, GraspResult]]:
-            return [(i, self._evaluate_world(runner, rects[i], worlds[i], trials, seed)) for i in shard]
+        def run_shard(shard: int) -> list[tuple[tuple[int, int], TrialResult]]:
+            return [((i, t), self._trial(runners[shard], worlds[i], seed, t)) for i, t in jobs[shard::workers]]
 
-        with ThreadPoolExecutor(workers) as pool:
-            done = pool.map(run_shard, shards, self._thread_runners[:workers])
-            ordered = dict(pair for shard in done for pair in shard)
-        return [ordered[i] for i in range(len(rects))]
+        if workers == 1:
+            done = dict(run_shard(0))
+        else:
+            done = dict(pair for shard in self._pool(workers).map(run_shard, range(workers)) for pair in shard)
+        return [
+            GraspResult(rect, worlds[i], tuple(done[i, t] for t in range(first_trial, first_trial + trials)))
+            for i, rect in enumerate(rects)
+        ]
 
-    def _evaluate_world(
-        self, runner: TrialRunner, rect: GraspRect, world: WorldGrasp, trials: int, seed: int
-    ) -> GraspResult:
-        return GraspResult(rect, world, tuple(self._trial(runner, world, seed, i) for i in range(trials)))
+    def _runners(self, count: int) -> list[TrialRunner]:
+        """The main trial runner and ``count - 1`` more, each on its own copy of the model."""
+        while len(self._extra_runners) < count - 1:
+            model = copy.copy(self.model)
+            self._extra_runners.append(TrialRunner(model, self.ids, self.config, self._settled_state))
+        return [self._runner, *self._extra_runners[: count - 1]]
+
+    def _pool(self, workers: int) -> ThreadPoolExecutor:
+        if self._thread_pool is None or self._pool_size < workers:
+            self.close()
+            self._thread_pool = ThreadPoolExecutor(workers, thread_name_prefix="grasprefine-trials")
+            self._pool_size = workers
+        return self._thread_pool
+
+    def close(self) -> None:
+        """Stop the trial threads (they are also stopped when the simulator is garbage-collected)."""
+        if self._thread_pool is not None:
+            self._thread_pool.shutdown()
+            self._thread_pool = None
 
     def record_video(self, rect: GraspRect, path: str, seed: int = 0, fps: float = 30.0) -> TrialResult:
         """Run trial 0 of ``rect`` while filming it from the side; writes the clip to ``path``."""
