@@ -1,0 +1,172 @@
+"""The Gymnasium environment of grasp refinement (paper §III-C): nudge a grasp, get its simulated score.
+
+* Observation: the grasp (x, y, θ, w) as a float32 4-vector, ``raw`` (pixels and degrees) or ``relative`` to
+  ``s_init`` (lattice offsets in px, px, deg, px, each divided by ``relative_scale``).
+* Actions: ``Discrete(9)``, the paper's Table I (see :mod:`grasprefine.refinement.lattice`).
+* Reward: the mean score (paper eq. 1) over the N seeded trials of the new grasp.
+* Termination: the new grasp succeeds in all trials with a mean score ≥ ``stop_score``. The paper stops at
+  "r = 1", the limit of this rule that a continuous score never reaches exactly; the default 0.95 means a mean
+  rotation of at most 9°, inside the ``lifted_stable`` band (≤ 10°).
+* Truncation: after 120 steps, by the ``TimeLimit`` of the registration.
+* ``info``: the grasp, success, per-trial outcomes and scores. Cache and budget counters live on
+  ``env.unwrapped.session`` (they depend on what ran before, so they stay out of ``info``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from grasprefine.refinement import GraspLattice, RefinementSession, meets_stop
+from grasprefine.sim import GraspSimulator
+from grasprefine.types import GraspRect
+
+DEFAULT_OBJECT = "box:0.2x0.03x0.03"
+"""A 20 cm bar along the image's x axis, centred in the image."""
+DEFAULT_START = GraspRect(320.0, 255.0, 60.0, 40.0)
+"""A bad grasp on :data:`DEFAULT_OBJECT`: 15 px off its centre line, 30° off perpendicular (fails)."""
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Settings of :class:`GraspRefineEnv`.
+
+    Attributes:
+        observation: ``relative`` (offsets from ``s_init``, scaled) or ``raw`` (x, y in px, θ in deg, w in px).
+        relative_scale: divisors of the relative offsets (px, px, deg, px).
+        stop_score: termination threshold on the mean score of a grasp that succeeds in all trials.
+        min_width_px: smallest opening a state may have, pixels.
+        budget: simulated trials allowed to the environment's session (None: unlimited).
+        workers: threads for the N trials of one grasp (None: one per core).
+    """
+
+    observation: str = "relative"
+    relative_scale: tuple[float, float, float, float] = (10.0, 10.0, 20.0, 10.0)
+    stop_score: float = 0.95
+    min_width_px: float = 4.0
+    budget: int | None = None
+    workers: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.observation not in ("relative", "raw"):
+            raise ValueError(f"observation must be 'relative' or 'raw', got {self.observation!r}")
+
+
+class GraspRefineEnv(gym.Env):
+    """Refine one grasp on one object by the paper's 9 discrete moves.
+
+    Args:
+        object: object specification (default: :data:`DEFAULT_OBJECT`).
+        start_rect: ``s_init`` as a :class:`GraspRect` or (x, y, θ, w) (default: :data:`DEFAULT_START`, only
+            with the default object).
+        trials: trials per grasp (N).
+        seed: seed of the trial perturbations (the simulator's noise, not the agent's).
+        config: environment settings.
+        simulator: an existing simulator of ``object`` to use instead of building one.
+        session: an existing session (simulator, cache, budget) to evaluate through; overrides the above.
+        render_mode: ``rgb_array`` renders the overhead image with the current grasp drawn.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(
+        self,
+        object: str | None = None,  # noqa: A002 - the documented keyword of the registration
+        start_rect: GraspRect | tuple[float, float, float, float] | None = None,
+        trials: int = 3,
+        seed: int = 0,
+        config: EnvConfig | None = None,
+        simulator: GraspSimulator | None = None,
+        session: RefinementSession | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        super().__init__()
+        self.config = config or EnvConfig()
+        self.render_mode = render_mode
+        if session is None:
+            spec = object or DEFAULT_OBJECT
+            if start_rect is None:
+                if spec != DEFAULT_OBJECT:
+                    raise ValueError(f"start_rect is required for object {spec!r}")
+                start_rect = DEFAULT_START
+            start = start_rect if isinstance(start_rect, GraspRect) else GraspRect(*start_rect)
+            sim = simulator or GraspSimulator(spec)
+            session = RefinementSession(
+                sim,
+                start,
+                trials=trials,
+                seed=seed,
+                budget=self.config.budget,
+                stop_score=self.config.stop_score,
+                workers=self.config.workers,
+            )
+        self.session = session
+        sim = session.simulator
+        top_depth = float(sim.image.depth[sim.image.mask].min()) if sim.image.mask.any() else sim.camera.position[2]
+        max_width = sim.config.gripper.max_opening * sim.camera.fx / top_depth
+        self.lattice = GraspLattice(
+            session.start, (sim.camera.width, sim.camera.height), self.config.min_width_px, max_width
+        )
+        self.action_space = gym.spaces.Discrete(9)
+        self.observation_space = self._observation_space()
+        self._offsets = np.zeros(4, dtype=np.int64)
+
+    def _observation_space(self) -> gym.spaces.Box:
+        width, height = self.lattice.image_size
+        raw_low = np.array([0.0, 0.0, -90.0, self.lattice.min_width_px])
+        raw_high = np.array([width, height, 90.0, max(self.lattice.max_width_px, self.lattice.start.w)])
+        if self.config.observation == "raw":
+            low, high = raw_low, raw_high
+        else:
+            start = np.array(self.lattice.start.as_tuple())
+            scale = np.asarray(self.config.relative_scale)
+            low, high = (raw_low - start) / scale, (raw_high - start) / scale
+            low[2], high[2] = -90.0 / scale[2], 90.0 / scale[2]
+        return gym.spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+
+    @property
+    def rect(self) -> GraspRect:
+        """The current grasp."""
+        return self.lattice.rect(self._offsets)
+
+    def _observation(self) -> np.ndarray:
+        if self.config.observation == "raw":
+            observation = np.array(self.rect.as_tuple())
+        else:
+            observation = self.lattice.relative(self._offsets, np.asarray(self.config.relative_scale))
+        low, high = self.observation_space.low, self.observation_space.high
+        return np.clip(observation, low, high).astype(np.float32)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Back to ``s_init``; the observation is the start grasp (the start is not simulated)."""
+        super().reset(seed=seed)
+        self._offsets = np.zeros(4, dtype=np.int64)
+        return self._observation(), {"rect": list(self.rect.as_tuple())}
+
+    def step(self, action: int):
+        """Apply one Table I move, simulate the new grasp (or read it from the cache), score it."""
+        if not self.action_space.contains(action):
+            raise ValueError(f"action must be an integer in 0…8, got {action!r}")
+        self._offsets = self.lattice.step(self._offsets, int(action))
+        result = self.session.evaluate(self.rect).result
+        terminated = meets_stop(result, self.session.stop_score)
+        info = {
+            "rect": list(self.rect.as_tuple()),
+            "success": result.success,
+            "outcomes": [str(t.outcome) for t in result.trials],
+            "trial_scores": [t.score for t in result.trials],
+        }
+        return self._observation(), float(result.score), bool(terminated), False, info
+
+    def render(self) -> np.ndarray | None:
+        """The overhead image with the current grasp drawn (``rgb_array`` mode)."""
+        if self.render_mode != "rgb_array":
+            return None
+        from grasprefine.viz import draw_grasps
+
+        sim = self.session.simulator
+        jaw = sim.config.gripper.pad_size[1] * sim.camera.fx / sim.camera.position[2]
+        return draw_grasps(sim.image.rgb, [self.rect], jaw)

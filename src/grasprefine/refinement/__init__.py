@@ -1,0 +1,17 @@
+"""Refinement building blocks: the action lattice, the result cache and the budgeted session."""
+
+from grasprefine.refinement.cache import ResultCache
+from grasprefine.refinement.lattice import ACTION_DELTAS, ACTION_NAMES, STEP, GraspLattice
+from grasprefine.refinement.session import BudgetExhausted, RefinementSession, meets_stop, rank
+
+__all__ = [
+    "ACTION_DELTAS",
+    "ACTION_NAMES",
+    "STEP",
+    "BudgetExhausted",
+    "GraspLattice",
+    "RefinementSession",
+    "ResultCache",
+    "meets_stop",
+    "rank",
+]

@@ -1,0 +1,114 @@
+"""A refinement session: one object, one start grasp, one budget, the same accounting for every refiner.
+
+Budget rule: the budget counts **simulated grasp trials**. A state evaluated for the first time costs its
+``N`` trials; a revisit answered by the cache is free (the simulator does no work). Every refiner evaluates
+grasps only through :meth:`RefinementSession.evaluate`, which also tracks the best grasp, the trials spent
+until the first grasp that succeeded in all trials, and whether the stop criterion was met.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+from grasprefine.refinement.cache import ResultCache, cache_key
+from grasprefine.sim import GraspSimulator
+from grasprefine.types import GraspRect, GraspRefineError, GraspResult
+
+
+class BudgetExhausted(GraspRefineError):
+    """Evaluating one more new grasp would exceed the session's trial budget."""
+
+
+@dataclass
+class Evaluation:
+    """One grasp evaluation as the session saw it.
+
+    Attributes:
+        result: the grasp result (N trials).
+        cached: whether the cache answered it.
+        trials_used: simulated trials of the session after it.
+    """
+
+    result: GraspResult
+    cached: bool
+    trials_used: int
+
+
+@dataclass
+class RefinementSession:
+    """Evaluates grasps of one object for a refiner, within a budget, keeping the score.
+
+    Attributes:
+        simulator: the object's simulator.
+        start: the start grasp ``s_init``.
+        trials: trials per grasp (N).
+        seed: seed of the trial perturbations.
+        budget: most simulated trials allowed (None: unlimited).
+        stop_score: a grasp that succeeds in all trials with a mean score at least this solves the session.
+        cache: the result cache (shared between sessions of one object to reuse results).
+        workers: threads for the N trials of one grasp (None: one per core).
+    """
+
+    simulator: GraspSimulator
+    start: GraspRect
+    trials: int = 3
+    seed: int = 0
+    budget: int | None = None
+    stop_score: float = 0.95
+    cache: ResultCache = field(default_factory=ResultCache)
+    workers: int | None = None
+    trials_used: int = 0
+    evaluations: int = 0
+    cache_hits: int = 0
+    trials_to_first_success: int | None = None
+    best: GraspResult | None = None
+    history: list[Evaluation] = field(default_factory=list)
+    started: float = field(default_factory=time.perf_counter)
+
+    @property
+    def solved(self) -> bool:
+        """Whether the best grasp meets the stop criterion."""
+        return self.best is not None and meets_stop(self.best, self.stop_score)
+
+    @property
+    def remaining(self) -> int | None:
+        """Trials left in the budget (None: unlimited)."""
+        return None if self.budget is None else self.budget - self.trials_used
+
+    def evaluate(self, rect: GraspRect) -> Evaluation:
+        """Evaluate ``rect`` with the session's N seeded trials (cached); raises :class:`BudgetExhausted`."""
+        sim = self.simulator
+        key = cache_key(sim.name, rect, self.trials, self.seed, 0, sim.config.digest())
+        result = self.cache.get(key)
+        cached = result is not None
+        if result is None:
+            if self.budget is not None and self.trials_used + self.trials > self.budget:
+                raise BudgetExhausted(f"budget of {self.budget} trials spent")
+            result = sim.evaluate_many([rect], self.trials, self.seed, workers=self.workers, force=True)[0]
+            self.cache.put(key, result)
+            self.trials_used += self.trials
+        self.evaluations += 1
+        self.cache_hits += int(cached)
+        if result.success and self.trials_to_first_success is None:
+            self.trials_to_first_success = self.trials_used
+        if self.best is None or rank(result) > rank(self.best):
+            self.best = result
+        evaluation = Evaluation(result, cached, self.trials_used)
+        self.history.append(evaluation)
+        return evaluation
+
+    @property
+    def wall_s(self) -> float:
+        """Seconds since the session started."""
+        return time.perf_counter() - self.started
+
+
+def rank(result: GraspResult) -> tuple[bool, float]:
+    """Ordering of grasps: one that succeeds in all trials beats any that does not; then the mean score."""
+    return (result.success, result.score)
+
+
+def meets_stop(result: GraspResult, stop_score: float) -> bool:
+    """Success in all trials with a mean score of at least ``stop_score``."""
+    return result.success and result.score >= stop_score
