@@ -14,8 +14,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -70,11 +70,11 @@ class GraspRefineEnv(gym.Env):
         render_mode: ``rgb_array`` renders the overhead image with the current grasp drawn.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 4}
 
     def __init__(
         self,
-        object: str | None = None,  # noqa: A002 - the documented keyword of the registration
+        object: str | None = None,
         start_rect: GraspRect | tuple[float, float, float, float] | None = None,
         trials: int = 3,
         seed: int = 0,

@@ -2,13 +2,13 @@
 
 from grasprefine.refinement.cache import ResultCache
 from grasprefine.refinement.lattice import ACTION_DELTAS, ACTION_NAMES, STEP, GraspLattice
-from grasprefine.refinement.session import BudgetExhausted, RefinementSession, meets_stop, rank
+from grasprefine.refinement.session import BudgetExhaustedError, RefinementSession, meets_stop, rank
 
 __all__ = [
     "ACTION_DELTAS",
     "ACTION_NAMES",
     "STEP",
-    "BudgetExhausted",
+    "BudgetExhaustedError",
     "GraspLattice",
     "RefinementSession",
     "ResultCache",

@@ -66,6 +66,10 @@ class ResultCache:
             self.hits += 1
         return result
 
+    def peek(self, key: str) -> GraspResult:
+        """A result known to be in memory, without counting a hit or a miss."""
+        return self._memory[key]
+
     def put(self, key: str, result: GraspResult) -> None:
         """Store a freshly simulated result."""
         self._memory[key] = result

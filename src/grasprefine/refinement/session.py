@@ -16,7 +16,7 @@ from grasprefine.sim import GraspSimulator
 from grasprefine.types import GraspRect, GraspRefineError, GraspResult
 
 
-class BudgetExhausted(GraspRefineError):
+class BudgetExhaustedError(GraspRefineError):
     """Evaluating one more new grasp would exceed the session's trial budget."""
 
 
@@ -77,17 +77,45 @@ class RefinementSession:
         return None if self.budget is None else self.budget - self.trials_used
 
     def evaluate(self, rect: GraspRect) -> Evaluation:
-        """Evaluate ``rect`` with the session's N seeded trials (cached); raises :class:`BudgetExhausted`."""
+        """Evaluate ``rect`` with the session's N seeded trials (cached); raises :class:`BudgetExhaustedError`."""
+        return self.evaluate_batch([rect])[0]
+
+    def evaluate_batch(self, rects: list[GraspRect]) -> list[Evaluation]:
+        """Evaluate several grasps, simulating the new ones together (their trials share the threads).
+
+        Grasps are charged in order; if the budget runs out part-way, those that fit are evaluated and
+        recorded, then :class:`BudgetExhaustedError` is raised.
+        """
         sim = self.simulator
-        key = cache_key(sim.name, rect, self.trials, self.seed, 0, sim.config.digest())
-        result = self.cache.get(key)
-        cached = result is not None
-        if result is None:
-            if self.budget is not None and self.trials_used + self.trials > self.budget:
-                raise BudgetExhausted(f"budget of {self.budget} trials spent")
-            result = sim.evaluate_many([rect], self.trials, self.seed, workers=self.workers, force=True)[0]
-            self.cache.put(key, result)
-            self.trials_used += self.trials
+        digest = sim.config.digest()
+        keys = [cache_key(sim.name, rect, self.trials, self.seed, 0, digest) for rect in rects]
+        found = [self.cache.get(key) for key in keys]
+        new: dict[str, GraspRect] = {}
+        for key, rect, result in zip(keys, rects, found, strict=True):
+            if result is None and key not in new:
+                new[key] = rect
+        affordable = list(new)
+        if self.budget is not None:
+            affordable = affordable[: max(0, (self.budget - self.trials_used) // self.trials)]
+        if affordable:
+            results = sim.evaluate_many([new[k] for k in affordable], self.trials, self.seed, self.workers, force=True)
+            for key, result in zip(affordable, results, strict=True):
+                self.cache.put(key, result)
+        charged, evaluations = set(), []
+        for key, result in zip(keys, found, strict=True):
+            if result is not None:
+                evaluations.append(self._record(result, cached=True))
+            elif key in charged:  # a repeat within the batch: answered by the cache
+                evaluations.append(self._record(self.cache.peek(key), cached=True))
+            elif key in new and key in affordable:
+                charged.add(key)
+                self.trials_used += self.trials
+                evaluations.append(self._record(self.cache.peek(key), cached=False))
+            else:
+                raise BudgetExhaustedError(f"budget of {self.budget} trials spent")
+        return evaluations
+
+    def _record(self, result: GraspResult, cached: bool) -> Evaluation:
         self.evaluations += 1
         self.cache_hits += int(cached)
         if result.success and self.trials_to_first_success is None:

@@ -1,0 +1,130 @@
+"""What every refiner shares: the result it returns, and running it on a session with verification."""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass
+from typing import Any, ClassVar, Protocol
+
+import numpy as np
+
+from grasprefine.refinement import BudgetExhaustedError, RefinementSession
+from grasprefine.types import GraspRect, GraspResult
+
+
+@dataclass(frozen=True)
+class RefinementResult:
+    """The outcome of refining one start grasp.
+
+    Attributes:
+        refiner: the refiner's registry name.
+        object: the object specification.
+        start: the start grasp ``s_init`` and its evaluation.
+        start_result: the start grasp's N-trial result.
+        best: the best grasp found (succeeds in all trials before any that does not; then mean score).
+        best_result: its N-trial result during the search.
+        solved: whether the best grasp met the stop criterion.
+        trials_used: simulated trials spent (the budget's unit; cache hits are free).
+        trials_to_first_success: trials spent when a grasp first succeeded in all trials (None: never).
+        evaluations: grasp evaluations requested, cache hits included.
+        cache_hits: evaluations answered by the cache.
+        wall_s: wall time of the search, seconds.
+        episode_rewards: average reward of each episode (episodic refiners; empty otherwise).
+        history: every evaluation in order: ``(x, y, θ, w)``, mean score, success.
+        verification: the best grasp re-run with N fresh trials (perturbations never used in the search).
+    """
+
+    refiner: str
+    object: str
+    start: GraspRect
+    start_result: GraspResult
+    best: GraspRect
+    best_result: GraspResult
+    solved: bool
+    trials_used: int
+    trials_to_first_success: int | None
+    evaluations: int
+    cache_hits: int
+    wall_s: float
+    episode_rewards: tuple[float, ...]
+    history: tuple[tuple[tuple[float, float, float, float], float, bool], ...]
+    verification: GraspResult | None = None
+
+    @property
+    def verified_success(self) -> bool:
+        """True when the best grasp succeeded in all fresh verification trials."""
+        return self.verification is not None and self.verification.success
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (history as plain lists)."""
+        return {
+            "refiner": self.refiner,
+            "object": self.object,
+            "start": list(self.start.as_tuple()),
+            "start_score": self.start_result.score,
+            "start_success": self.start_result.success,
+            "best": list(self.best.as_tuple()),
+            "best_score": self.best_result.score,
+            "best_success": self.best_result.success,
+            "solved": self.solved,
+            "verified_success": self.verified_success,
+            "verified_score": None if self.verification is None else self.verification.score,
+            "verification_outcomes": []
+            if self.verification is None
+            else [str(t.outcome) for t in self.verification.trials],
+            "trials_used": self.trials_used,
+            "trials_to_first_success": self.trials_to_first_success,
+            "evaluations": self.evaluations,
+            "cache_hits": self.cache_hits,
+            "wall_s": self.wall_s,
+            "episode_rewards": list(self.episode_rewards),
+        }
+
+
+class Refiner(Protocol):
+    """A search for a better grasp, evaluating grasps only through the session it is given."""
+
+    name: ClassVar[str]
+
+    def search(self, session: RefinementSession, rng: np.random.Generator, episode_rewards: list[float]) -> None:
+        """Search until the budget is spent, the session is solved (if the refiner stops early) or the
+        refiner's own schedule ends, appending the average reward of each finished episode to
+        ``episode_rewards`` (episodic refiners only). :class:`BudgetExhaustedError` may escape: the caller treats
+        it as the end of the search."""
+        ...
+
+
+def run_refiner(refiner: Refiner, session: RefinementSession, seed: int = 0, verify: bool = True) -> RefinementResult:
+    """Evaluate the start grasp, run ``refiner``'s search, and verify the best grasp with fresh trials.
+
+    The start's evaluation is charged to the budget like any other grasp, for every refiner alike.
+    ``seed`` seeds the refiner's own randomness (exploration, sampling), not the trial perturbations.
+    """
+    start = session.evaluate(session.start).result
+    rng = np.random.default_rng(seed)
+    episode_rewards: list[float] = []
+    with contextlib.suppress(BudgetExhaustedError):  # the budget ends the search like any other stop
+        refiner.search(session, rng, episode_rewards)
+    best = session.best
+    verification = None
+    if verify:
+        verification = session.simulator.evaluate(
+            best.rect, trials=session.trials, seed=session.seed, force=True, first_trial=session.trials
+        )
+    return RefinementResult(
+        refiner=refiner.name,
+        object=session.simulator.name,
+        start=session.start,
+        start_result=start,
+        best=best.rect,
+        best_result=best,
+        solved=session.solved,
+        trials_used=session.trials_used,
+        trials_to_first_success=session.trials_to_first_success,
+        evaluations=session.evaluations,
+        cache_hits=session.cache_hits,
+        wall_s=session.wall_s,
+        episode_rewards=tuple(episode_rewards),
+        history=tuple((e.result.rect.as_tuple(), e.result.score, e.result.success) for e in session.history),
+        verification=verification,
+    )

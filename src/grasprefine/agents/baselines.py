@@ -1,0 +1,159 @@
+"""Simple searches with the DQN's interface and budget accounting: random walk, hill climbing, CEM.
+
+All evaluate grasps only through the session (so the same trials are charged, cache hits free) and stop
+once a grasp meets the session's stop rule, when ``early_stop`` is set (the default, as for the DQN).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from grasprefine.envs import EnvConfig, GraspRefineEnv
+from grasprefine.refinement import GraspLattice, RefinementSession, rank
+from grasprefine.types import GraspRect, wrap_angle_deg
+
+
+@dataclass(frozen=True)
+class RandomWalkConfig:
+    """Random local walk with the 9 actions.
+
+    Attributes:
+        episode_steps: steps per walk; each walk after the first starts from the best grasp found so far
+            (walks from ``s_init`` alone rarely leave its neighbourhood: 120 moves shift each coordinate by
+            only ≈ 5 lattice units, 1σ).
+        early_stop: stop once a grasp meets the stop rule.
+    """
+
+    episode_steps: int = 120
+    early_stop: bool = True
+
+
+class RandomWalkRefiner:
+    """Uniformly random moves of Table I, in walks of ``episode_steps`` restarted from the best grasp so far."""
+
+    name: ClassVar[str] = "random"
+
+    def __init__(self, config: RandomWalkConfig | None = None) -> None:
+        self.config = config or RandomWalkConfig()
+
+    def search(self, session: RefinementSession, rng: np.random.Generator, episode_rewards: list[float]) -> None:
+        """Walk until the budget is spent or the session is solved (see :class:`Refiner`)."""
+        lattice = GraspRefineEnv(session=session, config=EnvConfig()).lattice
+        best_offsets = current = np.zeros(4, dtype=np.int64)
+        best_rank = rank(session.best)
+        while not (self.config.early_stop and session.solved):
+            current, rewards = best_offsets, []
+            for _ in range(self.config.episode_steps):
+                current = lattice.step(current, int(rng.integers(9)))
+                result = session.evaluate(lattice.rect(current)).result
+                rewards.append(result.score)
+                if rank(result) > best_rank:
+                    best_offsets, best_rank = current, rank(result)
+                if self.config.early_stop and session.solved:
+                    break
+            episode_rewards.append(float(np.mean(rewards)))
+
+
+@dataclass(frozen=True)
+class HillClimbConfig:
+    """Greedy hill climbing over the 8 lattice neighbours, with random restarts.
+
+    Attributes:
+        restart_radius: restarts are drawn uniformly within ± these lattice units of ``s_init``
+            (x px, y px, θ in 2° units, w in 2 px units).
+        early_stop: stop once a grasp meets the stop rule.
+    """
+
+    restart_radius: tuple[int, int, int, int] = (12, 12, 12, 6)
+    early_stop: bool = True
+
+
+class HillClimbRefiner:
+    """Move to the best of the 8 neighbours (all evaluated together) while it improves; else restart."""
+
+    name: ClassVar[str] = "hill"
+
+    def __init__(self, config: HillClimbConfig | None = None) -> None:
+        self.config = config or HillClimbConfig()
+
+    def search(self, session: RefinementSession, rng: np.random.Generator, episode_rewards: list[float]) -> None:
+        """Climb until the budget is spent or the session is solved (see :class:`Refiner`)."""
+        lattice = GraspRefineEnv(session=session, config=EnvConfig()).lattice
+        current = np.zeros(4, dtype=np.int64)
+        current_result = session.evaluate(lattice.rect(current)).result
+        radius = np.asarray(self.config.restart_radius)
+        while not (self.config.early_stop and session.solved):
+            neighbours = [lattice.step(current, action) for action in range(8)]
+            evaluations = session.evaluate_batch([lattice.rect(n) for n in neighbours])
+            best = max(range(8), key=lambda i: rank(evaluations[i].result))
+            if rank(evaluations[best].result) > rank(current_result):
+                current, current_result = neighbours[best], evaluations[best].result
+            else:
+                current = lattice.clip(rng.integers(-radius, radius + 1))
+                current_result = session.evaluate(lattice.rect(current)).result
+
+
+@dataclass(frozen=True)
+class CEMConfig:
+    """Cross-entropy method over continuous (x, y, θ, w) around ``s_init`` (as GQ-CNN's CEM policy).
+
+    Attributes:
+        samples: grasps sampled per iteration.
+        elite_fraction: fraction of the samples that refit the distribution.
+        iterations: iterations (None: until the budget is spent).
+        initial_std: initial standard deviations (px, px, deg, px).
+        min_std: floor of the standard deviations, so the search never collapses to a point.
+        smoothing: weight of the new elite statistics against the previous ones.
+        early_stop: stop once a grasp meets the stop rule.
+    """
+
+    samples: int = 16
+    elite_fraction: float = 0.25
+    iterations: int | None = None
+    initial_std: tuple[float, float, float, float] = (8.0, 8.0, 15.0, 8.0)
+    min_std: tuple[float, float, float, float] = (1.0, 1.0, 2.0, 1.0)
+    smoothing: float = 0.8
+    early_stop: bool = True
+
+
+class CEMRefiner:
+    """Sample grasps from a Gaussian, refit it to the elites, repeat."""
+
+    name: ClassVar[str] = "cem"
+
+    def __init__(self, config: CEMConfig | None = None) -> None:
+        self.config = config or CEMConfig()
+
+    def search(self, session: RefinementSession, rng: np.random.Generator, episode_rewards: list[float]) -> None:
+        """Iterate until the budget is spent or the session is solved (see :class:`Refiner`)."""
+        config = self.config
+        lattice = GraspRefineEnv(session=session, config=EnvConfig()).lattice
+        mean = np.array(session.start.as_tuple())
+        std = np.array(config.initial_std)
+        elites = max(1, round(config.elite_fraction * config.samples))
+        iteration = 0
+        while config.iterations is None or iteration < config.iterations:
+            samples = mean + std * rng.standard_normal((config.samples, 4))
+            rects = [_to_rect(sample, lattice) for sample in samples]
+            results = [e.result for e in session.evaluate_batch(rects)]
+            order = sorted(range(len(rects)), key=lambda i: rank(results[i]), reverse=True)[:elites]
+            chosen = np.array([rects[i].as_tuple() for i in order])
+            chosen[:, 2] = mean[2] + np.array([wrap_angle_deg(t - mean[2]) for t in chosen[:, 2]])  # unwrap θ
+            mean = config.smoothing * chosen.mean(axis=0) + (1 - config.smoothing) * mean
+            spread = chosen.std(axis=0) if elites > 1 else std
+            std = np.maximum(config.smoothing * spread + (1 - config.smoothing) * std, config.min_std)
+            iteration += 1
+            if config.early_stop and session.solved:
+                return
+
+
+def _to_rect(sample: np.ndarray, lattice: GraspLattice) -> GraspRect:
+    """A continuous sample as a rectangle inside the image and the opening range."""
+    width, height = lattice.image_size
+    x = float(np.clip(sample[0], 0.0, width))
+    y = float(np.clip(sample[1], 0.0, height))
+    w = float(np.clip(sample[3], lattice.min_width_px, lattice.max_width_px))
+    return GraspRect(x, y, float(sample[2]), w)
