@@ -199,6 +199,60 @@ def evaluate(
 
 
 @app.command()
+def refine(
+    obj: ObjectArg,
+    rect: Annotated[
+        tuple[float, float, float, float],
+        typer.Option("--rect", help="Start grasp X Y THETA W (pixels, degrees), usually a failed candidate."),
+    ],
+    refiner: Annotated[str, typer.Option(help="Refiner: dqn, hill, cem or random.")] = "dqn",
+    budget: Annotated[int, typer.Option(min=1, help="Simulated trials allowed (cache hits are free).")] = 9000,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the refiner's own randomness.")] = 0,
+    trials: Annotated[int, typer.Option(min=1, help="Trials per grasp (N).")] = 3,
+    trial_seed: Annotated[int, typer.Option(min=0, help="Seed of the trial perturbations.")] = 0,
+    stop_score: Annotated[
+        float, typer.Option(help="Stop at a grasp succeeding in all trials with this mean score.")
+    ] = 0.95,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    out: Annotated[
+        Path | None, typer.Option(help="Folder for refinement.png (reward curve, start/middle/best).")
+    ] = None,
+    camera_backend: BackendOpt = "auto",
+) -> None:
+    """Refine a start grasp on OBJECT, then verify the best grasp with N fresh trials."""
+    from grasprefine.agents import make_refiner, run_refiner
+    from grasprefine.refinement import RefinementSession
+
+    sim = _simulator(obj, camera_backend)
+    try:
+        start = GraspRect(*rect)
+        session = RefinementSession(sim, start, trials=trials, seed=trial_seed, budget=budget, stop_score=stop_score)
+        result = run_refiner(make_refiner(refiner), session, seed=seed)
+    except (GraspRefineError, ValueError) as error:
+        _fail(error)
+    payload = result.to_dict()
+    if out is not None:
+        from grasprefine.plots import save_refinement_figure
+
+        payload["figure"] = str(save_refinement_figure(result, sim, out / "refinement.png"))
+    if as_json:
+        typer.echo(json.dumps(payload))
+        return
+    typer.echo(f"{obj}: {refiner} from {start.as_tuple()} (score {result.start_result.score:+.3f})")
+    typer.echo(
+        f"  best {tuple(round(v, 2) for v in result.best.as_tuple())}: score {result.best_result.score:+.3f}, "
+        f"verified {'success' if result.verified_success else 'failure'} "
+        f"({', '.join(payload['verification_outcomes'])})"
+    )
+    typer.echo(
+        f"  {result.trials_used} trials simulated, first success after {result.trials_to_first_success}, "
+        f"{result.cache_hits}/{result.evaluations} evaluations from the cache, {result.wall_s:.1f} s"
+    )
+    if out is not None:
+        typer.echo(f"  figure: {payload['figure']}")
+
+
+@app.command()
 def demo(
     out: Annotated[Path, typer.Option("--out", help="Folder for the demo report.")] = Path("runs/demo"),
     seed: Annotated[int, typer.Option(min=0)] = 0,

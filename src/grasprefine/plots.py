@@ -1,0 +1,82 @@
+"""Figures of a refinement (the paper's Fig. 4/5): average reward per episode and the grasps on the image.
+
+Matplotlib is used through its object-oriented API (no pyplot state, no display needed).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from grasprefine.agents import RefinementResult
+from grasprefine.sim import GraspSimulator
+from grasprefine.types import GraspRect
+from grasprefine.viz import OUTCOME_COLOURS, draw_grasps
+
+
+def middle_grasp(result: RefinementResult) -> GraspRect:
+    """The best grasp found by the half-way point of the search (the paper's "during training" panel)."""
+    half = result.history[: max(1, len(result.history) // 2)]
+    rect, _, _ = max(half, key=lambda item: (item[2], item[1]))
+    return GraspRect(*rect)
+
+
+def crop_around(image: np.ndarray, mask: np.ndarray, rects: list[GraspRect], margin: int = 40) -> np.ndarray:
+    """The part of ``image`` holding the object and the grasps, with a margin (pixels)."""
+    rows, cols = np.nonzero(mask)
+    xs = [*cols.tolist(), *(r.x for r in rects)]
+    ys = [*rows.tolist(), *(r.y for r in rects)]
+    reach = max((r.w for r in rects), default=0) / 2 + margin
+    top, bottom = int(max(min(ys) - reach, 0)), int(min(max(ys) + reach, image.shape[0]))
+    left, right = int(max(min(xs) - reach, 0)), int(min(max(xs) + reach, image.shape[1]))
+    return image[top:bottom, left:right]
+
+
+def refinement_figure(result: RefinementResult, sim: GraspSimulator) -> Figure:
+    """Average reward per episode (or per evaluation for non-episodic refiners) above start/middle/best."""
+    figure = Figure(figsize=(10, 6.5), layout="constrained")
+    grid = figure.add_gridspec(2, 3, height_ratios=[1.0, 1.3])
+    curve = figure.add_subplot(grid[0, :])
+    if result.episode_rewards:
+        episodes = np.arange(1, len(result.episode_rewards) + 1)
+        curve.plot(episodes, result.episode_rewards, marker="o")
+        curve.set_xlabel("episode")
+        curve.set_ylabel("average reward")
+    else:
+        scores = [score for _, score, _ in result.history]
+        curve.plot(np.arange(1, len(scores) + 1), np.maximum.accumulate(scores), label="best so far")
+        curve.plot(np.arange(1, len(scores) + 1), scores, ".", alpha=0.4, label="evaluated grasp")
+        curve.set_xlabel("grasp evaluation")
+        curve.set_ylabel("mean score")
+        curve.legend(loc="lower right")
+    curve.set_ylim(-1.05, 1.05)
+    curve.grid(alpha=0.3)
+    curve.set_title(
+        f"{result.refiner} on {result.object}: {result.trials_used} trials, "
+        f"{'verified success' if result.verified_success else 'not verified'}"
+    )
+    jaw = sim.config.gripper.pad_size[1] * sim.camera.fx / sim.camera.position[2]
+    panels = [
+        ("start", result.start, result.start_result),
+        ("middle", middle_grasp(result), None),
+        ("best", result.best, result.verification or result.best_result),
+    ]
+    rects = [rect for _, rect, _ in panels]
+    for column, (title, rect, grasp) in enumerate(panels):
+        axis = figure.add_subplot(grid[1, column])
+        colour = (30, 144, 255) if grasp is None else OUTCOME_COLOURS[min(grasp.trials, key=lambda t: t.score).outcome]
+        drawn = draw_grasps(sim.image.rgb, [rect], jaw, [colour], numbered=False)
+        axis.imshow(crop_around(drawn, sim.image.mask, rects))
+        x, y, theta, w = rect.as_tuple()
+        axis.set_title(f"{title}: ({x:.0f}, {y:.0f}, {theta:+.0f}°, {w:.0f})", fontsize=9)
+        axis.set_axis_off()
+    return figure
+
+
+def save_refinement_figure(result: RefinementResult, sim: GraspSimulator, path: Path) -> Path:
+    """Write :func:`refinement_figure` to ``path`` (PNG)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    refinement_figure(result, sim).savefig(path, dpi=110)
+    return path
