@@ -1,7 +1,7 @@
 """Grasp-trial throughput against the bare MuJoCo bound, on one core and on all cores.
 
 For each of the first ``--objects`` random-URDF objects that the gripper can take, four grasps through the
-object's image centroid (the demo's grasps) run ``--trials`` trials each. Only trial execution is timed
+object's image centroid (0°, 45°, 90°, −45°) run ``--trials`` trials each. Only trial execution is timed
 (settling and imaging happen once per object, before the clock starts). The bound replays the very same
 steps -- the recorded controls from the same starting states -- with ``mujoco.rollout``, i.e. the same number
 of ``mj_step`` calls with no Python around them.
@@ -24,10 +24,24 @@ from pathlib import Path
 
 import numpy as np
 
-from grasprefine.demo import centroid_grasps
 from grasprefine.sim import GraspSimulator
 from grasprefine.sim._mujoco import mujoco
-from grasprefine.types import GraspRefineError
+from grasprefine.types import GraspRect, GraspRefineError
+
+DIRECTIONS_DEG = (0.0, 45.0, 90.0, -45.0)
+MARGIN_PX = 16.0
+
+
+def centroid_grasps(sim: GraspSimulator) -> list[GraspRect]:
+    """One rectangle per direction through the mask centroid, opening = the mask's span + a margin (pixels)."""
+    rows, cols = np.nonzero(sim.image.mask)
+    points = np.stack([cols + 0.5, rows + 0.5], axis=1)
+    centre = points.mean(axis=0)
+    rects = []
+    for theta in DIRECTIONS_DEG:
+        span = points @ GraspRect(0, 0, theta, 1).axis()
+        rects.append(GraspRect(centre[0], centre[1], theta, float(np.ptp(span)) + MARGIN_PX))
+    return rects
 
 
 @dataclass

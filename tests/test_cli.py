@@ -76,9 +76,8 @@ def test_bad_object_gives_one_clear_error_line(tmp_path):
     assert "Traceback" not in result.output
 
 
-def test_demo_writes_a_report(tmp_path):
-    result = runner.invoke(app, ["demo", "--out", str(tmp_path)])
+def test_demo_runs_the_pipeline_and_writes_a_report(tmp_path):
+    result = runner.invoke(app, ["demo", "--out", str(tmp_path), "--objects", "2", "--budget", "30"])
     assert result.exit_code == 0, result.output
-    report = (tmp_path / "report.md").read_text()
-    assert "box:0.04x0.04x0.04" in report and "excluded" in report
-    assert list(tmp_path.glob("*.png"))
+    assert "report:" in result.output and "success rate" in result.output
+    assert (tmp_path / "report.html").is_file() and (tmp_path / "results.sqlite").is_file()

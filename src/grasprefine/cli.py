@@ -253,18 +253,88 @@ def refine(
 
 
 @app.command()
-def demo(
-    out: Annotated[Path, typer.Option("--out", help="Folder for the demo report.")] = Path("runs/demo"),
-    seed: Annotated[int, typer.Option(min=0)] = 0,
+def run(
+    out: Annotated[Path, typer.Option("--out", help="Run folder: results.sqlite, config.json, report.md/.html.")],
+    dataset: Annotated[str | None, typer.Option(help="urdfs, or a folder of .obj/.stl/.ply meshes (metres).")] = None,
+    objects: Annotated[int | None, typer.Option(min=1, help="Objects sampled from the dataset [default: 300].")] = None,
+    sample_seed: Annotated[int | None, typer.Option(min=0, help="Seed of the object sample [default: 0].")] = None,
+    refiners: Annotated[
+        str | None, typer.Option(help="Comma-separated refiners: dqn,cem,hill,random [default: dqn].")
+    ] = None,
+    refine: Annotated[str | None, typer.Option(help="Objects to refine: ungraspable (paper) or failed.")] = None,
+    trials: Annotated[int | None, typer.Option(min=1, help="Trials per grasp [default: 3].")] = None,
+    budget: Annotated[int | None, typer.Option(min=1, help="Simulated trials per refinement [default: 9000].")] = None,
+    seed: Annotated[
+        int | None, typer.Option(min=0, help="Seed of trials, candidate choice, refiners [default: 0].")
+    ] = None,
+    config: Annotated[Path | None, typer.Option(help="TOML file of settings (command-line options win).")] = None,
+    workers: Annotated[int | None, typer.Option(min=1, help="Worker processes [default: one per core].")] = None,
+    executor: Annotated[str, typer.Option(help="local (process pool) or ray.")] = "local",
+    ray_address: Annotated[str | None, typer.Option(help="Ray cluster address (default: start a local Ray).")] = None,
 ) -> None:
-    """Grasp a few built-in objects from several directions and write a small report."""
-    from grasprefine.demo import run_demo
+    """Run (or resume) the whole experiment: label, try, classify, refine, verify, store, report."""
+    from grasprefine.pipeline import load_config, run_experiment
+    from grasprefine.report import RunSummary
+    from grasprefine.store import ResultStore
 
+    if executor not in ("local", "ray"):
+        _fail(ValueError(f"executor must be local or ray, got {executor!r}"))
     try:
-        report = run_demo(out, seed=seed, echo=typer.echo)
-    except GraspRefineError as error:
+        settings = load_config(
+            config,
+            dataset=dataset,
+            objects=objects,
+            sample_seed=sample_seed,
+            refine=refine,
+            trials=trials,
+            budget=budget,
+            seed=seed,
+            refiners=None if refiners is None else tuple(r.strip() for r in refiners.split(",")),
+        )
+        results = run_experiment(
+            settings, out, workers=workers, executor=executor, ray_address=ray_address, echo=typer.echo
+        )
+    except (GraspRefineError, ValueError, RuntimeError) as error:
         _fail(error)
-    typer.echo(f"report: {report}")
+    store = ResultStore(results)
+    try:
+        typer.echo("\n" + RunSummary.load(store).paper_table().markdown())
+    finally:
+        store.close()
+    typer.echo(f"\nreport: {out / 'report.html'} (and report.md)")
+
+
+@app.command()
+def report(run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="Folder of a run.")]) -> None:
+    """Write report.md and a self-contained report.html from a run's results database."""
+    from grasprefine.report import write_report
+
+    if not (run_dir / "results.sqlite").is_file():
+        _fail(ValueError(f"{run_dir} holds no results.sqlite: not a run folder"))
+    markdown, html = write_report(run_dir)
+    typer.echo(f"report: {html} (and {markdown.name})")
+
+
+@app.command()
+def demo(
+    out: Annotated[Path, typer.Option("--out", help="Run folder of the demo.")] = Path("runs/demo"),
+    objects: Annotated[int, typer.Option(min=1, help="urdfs objects.")] = 12,
+    budget: Annotated[int, typer.Option(min=3, help="Simulated trials per refinement.")] = 300,
+) -> None:
+    """A small run on built-in objects: 12 urdfs objects, every refiner on a failed candidate, reduced budget."""
+    from grasprefine.pipeline import RunConfig, run_experiment
+    from grasprefine.report import RunSummary
+    from grasprefine.store import ResultStore
+
+    settings = RunConfig(objects=objects, refiners=("dqn", "cem", "hill", "random"), refine="failed", budget=budget)
+    results = run_experiment(settings, out, echo=typer.echo)
+    store = ResultStore(results)
+    try:
+        summary = RunSummary.load(store)
+        typer.echo("\n" + summary.paper_table().markdown() + "\n\n" + summary.comparison_table().markdown())
+    finally:
+        store.close()
+    typer.echo(f"\nreport: {out / 'report.html'} (and report.md)")
 
 
 def main() -> None:

@@ -1,0 +1,128 @@
+"""The configuration of an experiment run: one frozen dataclass, loadable from TOML, saved in the run.
+
+A TOML file may set any field; nested settings go in tables named after the fields::
+
+    objects = 300
+    refiners = ["dqn", "cem"]
+    budget = 9000
+
+    [sim.gripper]
+    grip_force = 30.0
+
+    [dqn]
+    early_stop = false
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from grasprefine.agents import DEFAULT_BUDGET, REFINERS, CEMConfig, DQNConfig, HillClimbConfig, RandomWalkConfig
+from grasprefine.labeling import LabelerConfig
+from grasprefine.sim import SimConfig
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything that determines the results of a run.
+
+    Attributes:
+        dataset: ``urdfs`` (pybullet's random URDFs) or a folder of ``.obj``/``.stl``/``.ply`` meshes.
+        objects: how many objects to sample from the dataset (None: all).
+        sample_seed: seed of the object sample.
+        refiners: refiners to run on each object to refine, by registry name.
+        refine: ``ungraspable`` (the paper: objects whose candidates all fail) or ``failed`` (also objects
+            with at least one failed candidate; exercises the refiners on easy datasets).
+        trials: trials per grasp (N), for candidates, refinement and verification.
+        seed: the run's seed: trial perturbations, the choice of the failed candidate, the refiners' randomness.
+        budget: simulated trials per refinement (cache hits free).
+        stop_score: a grasp succeeding in all trials with this mean score ends a refinement.
+        sim: simulator settings.
+        labeler: labeller settings.
+        dqn: the DQN's hyperparameters.
+        hill: hill climbing's settings.
+        cem: the cross-entropy method's settings.
+        random: the random walk's settings.
+    """
+
+    dataset: str = "urdfs"
+    objects: int | None = 300
+    sample_seed: int = 0
+    refiners: tuple[str, ...] = ("dqn",)
+    refine: str = "ungraspable"
+    trials: int = 3
+    seed: int = 0
+    budget: int = DEFAULT_BUDGET
+    stop_score: float = 0.95
+    sim: SimConfig = field(default_factory=SimConfig)
+    labeler: LabelerConfig = field(default_factory=LabelerConfig)
+    dqn: DQNConfig = field(default_factory=DQNConfig)
+    hill: HillClimbConfig = field(default_factory=HillClimbConfig)
+    cem: CEMConfig = field(default_factory=CEMConfig)
+    random: RandomWalkConfig = field(default_factory=RandomWalkConfig)
+
+    def __post_init__(self) -> None:
+        unknown = [r for r in self.refiners if r not in REFINERS]
+        if unknown:
+            raise ValueError(f"unknown refiner(s) {', '.join(unknown)}; choose from {', '.join(REFINERS)}")
+        if self.refine not in ("ungraspable", "failed"):
+            raise ValueError(f"refine must be 'ungraspable' or 'failed', got {self.refine!r}")
+        if self.trials < 1 or self.budget < self.trials:
+            raise ValueError(f"need trials ≥ 1 and budget ≥ trials, got trials={self.trials}, budget={self.budget}")
+
+    def refiner_config(self, name: str) -> Any:
+        """The settings of refiner ``name``."""
+        return getattr(self, name)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dictionary (tuples as lists), as saved in the run."""
+        return dataclasses.asdict(self)
+
+
+def build(cls: type, values: dict[str, Any], where: str = "") -> Any:
+    """Instantiate dataclass ``cls`` from nested ``values``; unknown keys are errors naming their place."""
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - names)
+    if unknown:
+        raise ValueError(f"unknown setting(s) {', '.join(where + k for k in unknown)}")
+    kwargs = {}
+    for key, value in values.items():
+        hint = hints[key]
+        if isinstance(value, dict) and dataclasses.is_dataclass(hint):
+            kwargs[key] = build(hint, value, f"{where}{key}.")
+        elif isinstance(value, list) and _is_tuple(hint):
+            kwargs[key] = tuple(value)
+        else:
+            kwargs[key] = value
+    return cls(**kwargs)
+
+
+def _is_tuple(hint: Any) -> bool:
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        return any(_is_tuple(arg) for arg in typing.get_args(hint))
+    return origin is tuple
+
+
+def load_config(path: Path | None, **overrides: Any) -> RunConfig:
+    """A run configuration from a TOML file (optional) with command-line ``overrides`` on top (None: unset)."""
+    values: dict[str, Any] = {}
+    if path is not None:
+        try:
+            values = tomllib.loads(path.read_text())
+        except (OSError, tomllib.TOMLDecodeError) as error:
+            raise ValueError(f"cannot read config {path}: {error}") from error
+    values.update({k: v for k, v in overrides.items() if v is not None})
+    return build(RunConfig, values)
+
+
+def config_from_dict(values: dict[str, Any]) -> RunConfig:
+    """The configuration saved in a run (see :meth:`RunConfig.to_dict`)."""
+    return build(RunConfig, values)

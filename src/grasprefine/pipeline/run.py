@@ -1,0 +1,108 @@
+"""``grasprefine run``: the whole experiment, resumable, on one machine or a Ray cluster.
+
+objects → render → label → candidate trials → classification → refinement of a failed candidate (each
+refiner) → verification → results database → report. Each finished object is committed at once; running the
+same command again skips the stored objects, so an interrupted run resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections import Counter
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from grasprefine.objects.meshfile import MESH_SUFFIXES
+from grasprefine.objects.urdfs import URDF_COUNT
+from grasprefine.pipeline.config import RunConfig
+from grasprefine.pipeline.executors import LocalExecutor, RayExecutor
+from grasprefine.store import ObjectRecord, ResultStore
+
+RESULTS_FILE = "results.sqlite"
+CONFIG_FILE = "config.json"
+
+
+def dataset_objects(config: RunConfig) -> list[str]:
+    """The run's objects: ``objects`` of the dataset drawn with ``sample_seed``, in dataset order."""
+    if config.dataset == "urdfs":
+        names = [f"urdfs:{i}" for i in range(URDF_COUNT)]
+    else:
+        folder = Path(config.dataset).expanduser()
+        if not folder.is_dir():
+            raise ValueError(f"dataset {config.dataset!r} is neither 'urdfs' nor a folder")
+        names = [str(p) for p in sorted(folder.iterdir()) if p.suffix.lower() in MESH_SUFFIXES]
+        if not names:
+            raise ValueError(f"dataset folder {folder} holds no {'/'.join(MESH_SUFFIXES)} meshes")
+    if config.objects is None or config.objects >= len(names):
+        return names
+    chosen = np.random.default_rng(config.sample_seed).choice(len(names), size=config.objects, replace=False)
+    return [names[i] for i in sorted(chosen)]
+
+
+def summary_line(record: ObjectRecord) -> str:
+    """One line per finished object."""
+    line = f"{record.name}: {record.object_class}"
+    if record.candidates:
+        line += f", {sum(c[6] for c in record.candidates)}/{len(record.candidates)} candidates succeed"
+    for refinement in record.refinements:
+        verdict = "refined" if refinement["verified_success"] else "not refined"
+        line += f"; {refinement['refiner']} {verdict} in {refinement['trials_used']} trials"
+    if record.reason:
+        line += f" ({record.reason})"
+    return line
+
+
+def run_experiment(
+    config: RunConfig,
+    out: Path,
+    workers: int | None = None,
+    executor: str = "local",
+    ray_address: str | None = None,
+    echo: Callable[[str], None] = print,
+    report: bool = True,
+) -> Path:
+    """Run (or resume) the experiment into ``out``; returns the results database's path.
+
+    Raises:
+        ValueError: ``out`` holds a run with a different configuration, or the dataset is unusable.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    store = ResultStore(out / RESULTS_FILE)
+    try:
+        settings = json.dumps(config.to_dict(), sort_keys=True)
+        saved = store.meta("config")
+        if saved is not None and saved != settings:
+            raise ValueError(f"{out} holds a run with other settings; resume it with its own, or use a new --out")
+        store.set_meta("config", settings)
+        (out / CONFIG_FILE).write_text(json.dumps(config.to_dict(), indent=2) + "\n")
+        names = dataset_objects(config)
+        done = store.finished()
+        jobs = [(position, name) for position, name in enumerate(names) if name not in done]
+        if done:
+            echo(f"resuming: {len(names) - len(jobs)} of {len(names)} objects already stored")
+        runner = RayExecutor(ray_address, workers) if executor == "ray" else LocalExecutor(workers)
+        counts: Counter[str] = Counter()
+        bar = tqdm(total=len(jobs), desc="objects", unit="obj", disable=not sys.stderr.isatty(), file=sys.stderr)
+        with bar:
+            for record in runner.run(jobs, config):
+                store.add(record)
+                counts[record.object_class] += 1
+                bar.set_postfix({k: v for k, v in sorted(counts.items())}, refresh=False)
+                bar.update()
+                if bar.disable:
+                    echo(summary_line(record))
+                else:
+                    bar.write(summary_line(record))
+        if isinstance(runner, RayExecutor):
+            runner.shutdown()
+    finally:
+        store.close()
+    if report:
+        from grasprefine.report import write_report
+
+        write_report(out)
+    return out / RESULTS_FILE

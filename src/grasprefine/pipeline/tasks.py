@@ -1,0 +1,118 @@
+"""The per-object task of a run: evaluate every candidate, refine a failed one with each refiner, verify.
+
+The task is a pure function of (object, configuration): every seed is derived from the run's seed and the
+object's name, never from the order in which objects run, so any executor gives the same records.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import zlib
+
+import cv2
+import numpy as np
+
+from grasprefine.agents import make_refiner, run_refiner
+from grasprefine.evaluation import ObjectClass, ObjectEvaluation, evaluate_object
+from grasprefine.pipeline.config import RunConfig
+from grasprefine.refinement import RefinementSession
+from grasprefine.sim import GraspSimulator
+from grasprefine.store import ObjectRecord
+
+
+def object_rng(config: RunConfig, name: str, purpose: int) -> np.random.Generator:
+    """A generator for ``purpose`` on object ``name``, independent of the order objects run in."""
+    return np.random.default_rng(np.random.SeedSequence([config.seed, zlib.crc32(name.encode()), purpose]))
+
+
+def process_object(position: int, name: str, config: RunConfig) -> ObjectRecord:
+    """Run every stage for one object and return what the store keeps; never raises for a bad object."""
+    try:
+        return _process(position, name, config)
+    except Exception as error:  # any failure of one object is recorded, and the run goes on
+        return ObjectRecord(name, position, str(ObjectClass.ERROR), f"{type(error).__name__}: {error}")
+
+
+def _process(position: int, name: str, config: RunConfig) -> ObjectRecord:
+    evaluation, sim, _ = evaluate_object(
+        name, trials=config.trials, seed=config.seed, workers=1, sim_config=config.sim, labeler_config=config.labeler
+    )
+    record = ObjectRecord(
+        name=name,
+        position=position,
+        object_class=str(evaluation.object_class),
+        reason=evaluation.reason,
+        min_width_m=None if sim is None else float(sim.min_width_m),
+        seconds=dict(evaluation.seconds),
+        image_png=None if sim is None else _png(sim.image.rgb),
+    )
+    _add_candidates(record, evaluation)
+    start_index = _start_candidate(evaluation, config, name)
+    if sim is not None and start_index is not None:
+        started = time.perf_counter()
+        _refine(record, sim, evaluation, start_index, config)
+        record.seconds["refine"] = time.perf_counter() - started
+    return record
+
+
+def _png(rgb: np.ndarray) -> bytes:
+    ok, encoded = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    return encoded.tobytes() if ok else b""
+
+
+def _add_candidates(record: ObjectRecord, evaluation: ObjectEvaluation) -> None:
+    for index, (candidate, result) in enumerate(zip(evaluation.candidates, evaluation.results, strict=True)):
+        features = candidate.to_dict()
+        features.pop("rect")
+        record.candidates.append(
+            (index, *candidate.rect.as_tuple(), json.dumps(features), int(result.success), result.score)
+        )
+        for trial_index, trial in enumerate(result.trials):
+            record.trials.append(
+                (
+                    index,
+                    trial_index,
+                    int(trial.success),
+                    str(trial.outcome),
+                    trial.rotation_deg,
+                    trial.score,
+                    trial.lift_m,
+                    trial.sim_error,
+                )
+            )
+
+
+def _start_candidate(evaluation: ObjectEvaluation, config: RunConfig, name: str) -> int | None:
+    """The failed candidate to refine, drawn at random (seeded), or None if the object is not refined."""
+    eligible = evaluation.object_class is ObjectClass.UNGRASPABLE_GEOMETRY or (
+        config.refine == "failed" and evaluation.object_class is ObjectClass.GRASPABLE
+    )
+    failed = [i for i, result in enumerate(evaluation.results) if not result.success]
+    if not eligible or not failed:
+        return None
+    return failed[int(object_rng(config, name, 0).integers(len(failed)))]
+
+
+def _refine(
+    record: ObjectRecord, sim: GraspSimulator, evaluation: ObjectEvaluation, start_index: int, config: RunConfig
+) -> None:
+    start = evaluation.candidates[start_index].rect
+    for number, refiner_name in enumerate(config.refiners, start=1):
+        session = RefinementSession(
+            sim,
+            start,
+            trials=config.trials,
+            seed=config.seed,
+            budget=config.budget,
+            stop_score=config.stop_score,
+            workers=1,
+        )
+        refiner = make_refiner(refiner_name, config.refiner_config(refiner_name))
+        seed = int(object_rng(config, record.name, number).integers(2**31))
+        result = run_refiner(refiner, session, seed=seed)
+        record.refinements.append(result.to_dict())
+        for trial_index, trial in enumerate(result.verification.trials):
+            record.verification_trials.append(
+                (refiner_name, trial_index, int(trial.success), str(trial.outcome), trial.rotation_deg, trial.score)
+            )

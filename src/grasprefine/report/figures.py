@@ -1,0 +1,83 @@
+"""The report's figures, drawn from the results database with matplotlib's object-oriented API."""
+
+from __future__ import annotations
+
+import io
+from typing import Any
+
+import cv2
+import numpy as np
+from matplotlib.figure import Figure
+
+from grasprefine.types import GraspRect
+from grasprefine.viz import draw_grasps
+
+REWARD_CURVES = 4
+"""Objects whose average reward per episode is plotted, per refiner."""
+
+
+def png_bytes(figure: Figure) -> bytes:
+    """A figure as PNG bytes."""
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=100)
+    return buffer.getvalue()
+
+
+def reward_curves(refinements: list[dict[str, Any]], refiners: list[str]) -> Figure | None:
+    """Average reward per episode (paper Fig. 4/5) for the first few refined objects of each episodic refiner."""
+    episodic = [r for r in refiners if any(x["episode_rewards"] for x in refinements if x["refiner"] == r)]
+    if not episodic:
+        return None
+    figure = Figure(figsize=(5 * len(episodic), 3.4), layout="constrained")
+    for column, refiner in enumerate(episodic):
+        axis = figure.add_subplot(1, len(episodic), column + 1)
+        mine = [r for r in refinements if r["refiner"] == refiner and r["episode_rewards"]][:REWARD_CURVES]
+        for row in mine:
+            rewards = row["episode_rewards"]
+            axis.plot(np.arange(1, len(rewards) + 1), rewards, marker="o", label=row["object"])
+        axis.set_title(refiner)
+        axis.set_xlabel("episode")
+        axis.set_ylabel("average reward")
+        axis.set_ylim(-1.05, 1.05)
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=7, loc="lower right")
+    return figure
+
+
+def trials_histogram(refinements: list[dict[str, Any]], refiners: list[str]) -> Figure | None:
+    """Histogram of the trials spent until the first success, per refiner."""
+    data = {
+        r: [
+            x["trials_to_first_success"]
+            for x in refinements
+            if x["refiner"] == r and x["trials_to_first_success"] is not None
+        ]
+        for r in refiners
+    }
+    if not any(data.values()):
+        return None
+    figure = Figure(figsize=(6, 3.4), layout="constrained")
+    axis = figure.add_subplot()
+    top = max(max(v) for v in data.values() if v)
+    bins = np.linspace(0, top, 21) if top > 0 else 10
+    for refiner, values in data.items():
+        if values:
+            axis.hist(values, bins=bins, alpha=0.5, label=f"{refiner} ({len(values)})")
+    axis.set_xlabel("simulated trials until the first grasp succeeding in all trials")
+    axis.set_ylabel("refinements")
+    axis.legend()
+    return figure
+
+
+def overlay(image_png: bytes, start: GraspRect, best: GraspRect, verified: bool, jaw_px: float = 17.0) -> bytes:
+    """The overhead image cropped around the grasps: start in red, best in green (verified) or orange."""
+    image = cv2.cvtColor(cv2.imdecode(np.frombuffer(image_png, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+    drawn = draw_grasps(
+        image, [start, best], jaw_px, [(220, 40, 40), (40, 200, 60) if verified else (250, 120, 20)], numbered=False
+    )
+    xs, ys = [start.x, best.x], [start.y, best.y]
+    reach = max(start.w, best.w) / 2 + 50
+    top, bottom = int(max(min(ys) - reach, 0)), int(min(max(ys) + reach, image.shape[0]))
+    left, right = int(max(min(xs) - reach, 0)), int(min(max(xs) + reach, image.shape[1]))
+    ok, encoded = cv2.imencode(".png", cv2.cvtColor(drawn[top:bottom, left:right], cv2.COLOR_RGB2BGR))
+    return encoded.tobytes() if ok else b""

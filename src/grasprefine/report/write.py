@@ -1,0 +1,116 @@
+"""``grasprefine report RUN_DIR``: ``report.md`` (figures beside it) and a self-contained ``report.html``."""
+
+from __future__ import annotations
+
+import base64
+from html import escape
+from pathlib import Path
+
+from grasprefine.report.figures import overlay, png_bytes, reward_curves, trials_histogram
+from grasprefine.report.summary import RunSummary
+from grasprefine.store import ResultStore
+from grasprefine.types import GraspRect
+
+_STYLE = (
+    "body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
+    "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:4px 8px;text-align:left}"
+    "th{background:#f3f3f3}figure{display:inline-block;margin:6px;text-align:center;font-size:12px}"
+    "img{max-width:100%}"
+)
+
+
+def write_report(run_dir: Path) -> tuple[Path, Path]:
+    """Write the report of the run in ``run_dir``; returns the paths of ``report.md`` and ``report.html``."""
+    store = ResultStore(run_dir / "results.sqlite")
+    try:
+        summary = RunSummary.load(store)
+        images = {o["name"]: o["image_png"] for o in store.rows("objects") if o["image_png"]}
+    finally:
+        store.close()
+    files = run_dir / "report_files"
+    files.mkdir(exist_ok=True)
+    figures: list[tuple[str, str, bytes]] = []  # (section, caption, png)
+    for caption, figure in (
+        ("Average reward per episode", reward_curves(summary.refinements, summary.refiners)),
+        ("Trials to the first success", trials_histogram(summary.refinements, summary.refiners)),
+    ):
+        if figure is not None:
+            figures.append(("figures", caption, png_bytes(figure)))
+    for row in summary.refinements:
+        if row["object"] in images:
+            start = GraspRect(row["start_x"], row["start_y"], row["start_theta"], row["start_w"])
+            best = GraspRect(row["best_x"], row["best_y"], row["best_theta"], row["best_w"])
+            verdict = "verified" if row["verified_success"] else "not verified"
+            caption = f"{row['object']} · {row['refiner']} · {verdict} · {row['trials_used']} trials"
+            figures.append(
+                ("overlays", caption, overlay(images[row["object"]], start, best, bool(row["verified_success"])))
+            )
+    names = []
+    for index, (_, _, png) in enumerate(figures):
+        name = f"figure_{index:03d}.png"
+        (files / name).write_bytes(png)
+        names.append(name)
+    md_path, html_path = run_dir / "report.md", run_dir / "report.html"
+    md_path.write_text(_markdown(summary, figures, names))
+    html_path.write_text(_html(summary, figures))
+    return md_path, html_path
+
+
+def _sections(summary: RunSummary) -> list[tuple[str, str, object]]:
+    config = summary.config
+    refined = "those ungraspable by geometry"
+    if config.get("refine") != "ungraspable":
+        refined = "every object with a failed candidate"
+    intro = (
+        f"Dataset `{config.get('dataset')}`, {len(summary.objects)} objects, {config.get('trials')} trials per "
+        f"grasp, seed {config.get('seed')}, budget {config.get('budget')} simulated trials per refinement "
+        f"(cache hits free), refiners {', '.join(summary.refiners) or '–'}; objects refined: {refined}."
+    )
+    return [
+        ("Summary", intro, summary.paper_table()),
+        ("Refiners at equal budget", "", summary.comparison_table()),
+        ("Time per stage", "", summary.stage_table()),
+        ("Errors", "" if summary.error_table().rows else "No object failed.", summary.error_table()),
+    ]
+
+
+def _markdown(summary: RunSummary, figures: list[tuple[str, str, bytes]], names: list[str]) -> str:
+    lines = ["# grasprefine report", ""]
+    for title, text, table in _sections(summary):
+        lines += [f"## {title}", ""]
+        if text:
+            lines += [text, ""]
+        if table.rows:
+            lines += [table.markdown(), ""]
+    for section, title in (("figures", "Figures"), ("overlays", "Start (red) and best (green: verified) grasps")):
+        chosen = [(caption, name) for (kind, caption, _), name in zip(figures, names, strict=True) if kind == section]
+        if chosen:
+            lines += [f"## {title}", ""] + [
+                f"![{caption}](report_files/{name})\n\n*{caption}*\n" for caption, name in chosen
+            ]
+    return "\n".join(lines) + "\n"
+
+
+def _html(summary: RunSummary, figures: list[tuple[str, str, bytes]]) -> str:
+    parts = [
+        f"<!doctype html><html><head><meta charset='utf-8'><title>grasprefine report</title><style>{_STYLE}"
+        "</style></head><body><h1>grasprefine report</h1>"
+    ]
+    for title, text, table in _sections(summary):
+        parts.append(f"<h2>{escape(title)}</h2>")
+        if text:
+            parts.append(f"<p>{escape(text)}</p>")
+        if table.rows:
+            parts.append(table.html())
+    for section, title in (("figures", "Figures"), ("overlays", "Start (red) and best (green: verified) grasps")):
+        chosen = [(caption, png) for kind, caption, png in figures if kind == section]
+        if chosen:
+            parts.append(f"<h2>{escape(title)}</h2>")
+            for caption, png in chosen:
+                data = base64.b64encode(png).decode()
+                parts.append(
+                    f"<figure><img src='data:image/png;base64,{data}'><figcaption>{escape(caption)}"
+                    "</figcaption></figure>"
+                )
+    parts.append("</body></html>")
+    return "".join(parts)

@@ -1,0 +1,161 @@
+"""The experiment pipeline: an end-to-end run, resume after SIGKILL, local vs Ray, broken meshes, config."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import trimesh
+from typer.testing import CliRunner
+
+from grasprefine.cli import app
+from grasprefine.pipeline import RunConfig, dataset_objects, load_config, run_experiment
+from grasprefine.report import wilson_interval
+from grasprefine.store import ResultStore
+
+SMALL = {"objects": 3, "refiners": ("dqn", "cem"), "refine": "failed", "budget": 60}
+
+
+def _content(run_dir: Path) -> dict:
+    store = ResultStore(run_dir / "results.sqlite")
+    try:
+        return store.content()
+    finally:
+        store.close()
+
+
+def test_small_run_end_to_end(tmp_path):
+    config = RunConfig(**SMALL)
+    run_experiment(config, tmp_path, workers=1, echo=lambda _: None)
+    content = _content(tmp_path)
+    assert [o["name"] for o in content["objects"]] == dataset_objects(config)
+    candidates = content["candidates"]
+    assert candidates and len(content["trials"]) == 3 * len(candidates)
+    refined = {
+        o["name"] for o in content["objects"] if any(not c["success"] for c in candidates if c["object"] == o["name"])
+    }
+    assert {(r["object"], r["refiner"]) for r in content["refinements"]} == {
+        (n, r) for n in refined for r in ("dqn", "cem")
+    }
+    assert len(content["verification_trials"]) == 3 * len(content["refinements"])
+    for row in content["refinements"]:
+        assert row["trials_used"] <= 60 and row["episode_rewards"]
+    html = (tmp_path / "report.html").read_text()
+    assert "data:image/png;base64," in html and "success rate" in html
+    assert (tmp_path / "report.md").is_file() and list((tmp_path / "report_files").glob("*.png"))
+    assert (tmp_path / "config.json").is_file()
+
+
+def test_rerun_skips_finished_objects_and_refuses_other_settings(tmp_path):
+    config = RunConfig(**{**SMALL, "objects": 2, "refiners": ("cem",)})
+    run_experiment(config, tmp_path, workers=1, echo=lambda _: None, report=False)
+    first = _content(tmp_path)
+    messages = []
+    run_experiment(config, tmp_path, workers=1, echo=messages.append, report=False)
+    assert _content(tmp_path) == first and "already stored" in messages[0]
+    with pytest.raises(ValueError, match="other settings"):
+        run_experiment(RunConfig(**{**SMALL, "objects": 2, "budget": 99}), tmp_path, workers=1, report=False)
+
+
+def _run_command(out: Path) -> list[str]:
+    return [
+        sys.executable,
+        "-m",
+        "grasprefine",
+        "run",
+        "--out",
+        str(out),
+        "--objects",
+        "4",
+        "--refiners",
+        "cem,dqn",
+        "--refine",
+        "failed",
+        "--budget",
+        "60",
+        "--workers",
+        "1",
+    ]
+
+
+def test_resume_after_sigkill_gives_the_uninterrupted_result(tmp_path):
+    reference, killed = tmp_path / "reference", tmp_path / "killed"
+    subprocess.run(_run_command(reference), check=True, capture_output=True, timeout=600)
+    process = subprocess.Popen(_run_command(killed), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    database = killed / "results.sqlite"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline:
+        if database.exists():
+            with sqlite3.connect(database) as db:
+                try:
+                    if db.execute("SELECT COUNT(*) FROM objects").fetchone()[0] >= 1:
+                        break
+                except sqlite3.OperationalError:
+                    pass
+        time.sleep(0.2)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    partial = _content(killed)
+    assert 1 <= len(partial["objects"]) < 4
+    subprocess.run(_run_command(killed), check=True, capture_output=True, timeout=600)
+    assert _content(killed) == _content(reference)
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("ray") is None, reason="Ray is not installed (pip install 'grasprefine[ray]')"
+)
+def test_ray_executor_gives_the_same_results_as_local(tmp_path):
+    config = RunConfig(**{**SMALL, "objects": 2})
+    run_experiment(config, tmp_path / "local", workers=1, echo=lambda _: None, report=False)
+    run_experiment(config, tmp_path / "ray", workers=2, executor="ray", echo=lambda _: None, report=False)
+    assert _content(tmp_path / "ray") == _content(tmp_path / "local")
+
+
+def test_broken_mesh_is_recorded_and_the_run_goes_on(tmp_path):
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    trimesh.creation.box([0.04, 0.04, 0.04]).export(meshes / "cube.stl")
+    trimesh.creation.box([0.03, 0.05, 0.02]).export(meshes / "slab.stl")
+    (meshes / "broken.obj").write_text("this is not a mesh\n")
+    config = RunConfig(dataset=str(meshes), objects=None, refiners=("cem",), budget=30)
+    run_experiment(config, tmp_path / "run", workers=1, echo=lambda _: None)
+    objects = {Path(o["name"]).name: o for o in _content(tmp_path / "run")["objects"]}
+    assert set(objects) == {"broken.obj", "cube.stl", "slab.stl"}
+    assert objects["broken.obj"]["class"] == "error" and "broken.obj" in objects["broken.obj"]["reason"]
+    assert objects["cube.stl"]["class"] == "graspable"
+    assert "broken.obj" in (tmp_path / "run" / "report.md").read_text()
+
+
+def test_config_from_toml_with_overrides(tmp_path):
+    path = tmp_path / "run.toml"
+    path.write_text(
+        'objects = 5\nrefiners = ["cem", "hill"]\n\n[sim.gripper]\ngrip_force = 30.0\n\n[dqn]\ngamma = 0.8\n'
+    )
+    config = load_config(path, objects=7)
+    assert config.objects == 7 and config.refiners == ("cem", "hill")
+    assert config.sim.gripper.grip_force == 30.0 and config.dqn.gamma == 0.8
+    path.write_text("[sim.gripper]\ngrip_strength = 1\n")
+    with pytest.raises(ValueError, match=r"sim\.gripper\.grip_strength"):
+        load_config(path)
+    with pytest.raises(ValueError, match="unknown refiner"):
+        RunConfig(refiners=("dqn", "ppo"))
+
+
+def test_wilson_interval():
+    assert wilson_interval(0, 0) == (0.0, 0.0)
+    low, high = wilson_interval(38, 38)
+    assert high == 1.0 and low == pytest.approx(0.908, abs=1e-3)
+    low, high = wilson_interval(5, 10)
+    assert (low, high) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+
+
+def test_report_command_needs_a_run_folder(tmp_path):
+    result = CliRunner().invoke(app, ["report", str(tmp_path)])
+    assert result.exit_code == 2 and "not a run folder" in result.output
