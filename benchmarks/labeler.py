@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import statistics
 import time
 from collections import Counter
@@ -79,7 +80,7 @@ def main() -> None:
         datasets["dexnet_kit"] = [str(p) for p in sorted(args.dexnet.glob("*.obj"))]
     all_rows = {}
     started = time.perf_counter()
-    with ProcessPoolExecutor(args.workers) as pool:
+    with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         for name, specs in datasets.items():
             all_rows[name] = list(pool.map(_one, specs, [args.repeats] * len(specs)))
     print(

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -65,7 +66,8 @@ def main() -> None:
     started = time.perf_counter()
     candidates = collect(args.candidates, args.seed)
     collected = time.perf_counter() - started
-    with ProcessPoolExecutor(args.workers) as pool:
+    # spawn, not fork: this process already holds a GL context, which forked children can deadlock on.
+    with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         rows = [row for rows in pool.map(refine_all, [(s, r, args.budget) for s, r in candidates]) for row in rows]
     print(
         f"{len(candidates)} failed candidates from {candidates[-1][0] if candidates else '-'} and before "

@@ -86,6 +86,11 @@ class Refiner(Protocol):
 
     name: ClassVar[str]
 
+    @property
+    def stops_early(self) -> bool:
+        """Whether the search ends at the first grasp meeting the session's stop rule."""
+        ...
+
     def search(self, session: RefinementSession, rng: np.random.Generator, episode_rewards: list[float]) -> None:
         """Search until the budget is spent, the session is solved (if the refiner stops early) or the
         refiner's own schedule ends, appending the average reward of each finished episode to
@@ -103,8 +108,9 @@ def run_refiner(refiner: Refiner, session: RefinementSession, seed: int = 0, ver
     start = session.evaluate(session.start).result
     rng = np.random.default_rng(seed)
     episode_rewards: list[float] = []
-    with contextlib.suppress(BudgetExhaustedError):  # the budget ends the search like any other stop
-        refiner.search(session, rng, episode_rewards)
+    if not (refiner.stops_early and session.solved):  # a start that already meets the rule needs no search
+        with contextlib.suppress(BudgetExhaustedError):  # the budget ends the search like any other stop
+            refiner.search(session, rng, episode_rewards)
     best = session.best
     verification = None
     if verify:

@@ -39,6 +39,11 @@ class RandomWalkRefiner:
     def __init__(self, config: RandomWalkConfig | None = None) -> None:
         self.config = config or RandomWalkConfig()
 
+    @property
+    def stops_early(self) -> bool:
+        """Whether the search ends at the first grasp meeting the session's stop rule."""
+        return self.config.early_stop
+
     def search(self, session: RefinementSession, rng: np.random.Generator, episode_rewards: list[float]) -> None:
         """Walk until the budget is spent or the session is solved (see :class:`Refiner`)."""
         lattice = GraspRefineEnv(session=session, config=EnvConfig()).lattice
@@ -78,6 +83,11 @@ class HillClimbRefiner:
 
     def __init__(self, config: HillClimbConfig | None = None) -> None:
         self.config = config or HillClimbConfig()
+
+    @property
+    def stops_early(self) -> bool:
+        """Whether the search ends at the first grasp meeting the session's stop rule."""
+        return self.config.early_stop
 
     def search(self, session: RefinementSession, rng: np.random.Generator, episode_rewards: list[float]) -> None:
         """Climb until the budget is spent or the session is solved (see :class:`Refiner`)."""
@@ -126,6 +136,11 @@ class CEMRefiner:
 
     def __init__(self, config: CEMConfig | None = None) -> None:
         self.config = config or CEMConfig()
+
+    @property
+    def stops_early(self) -> bool:
+        """Whether the search ends at the first grasp meeting the session's stop rule."""
+        return self.config.early_stop
 
     def search(self, session: RefinementSession, rng: np.random.Generator, episode_rewards: list[float]) -> None:
         """Iterate until the budget is spent or the session is solved (see :class:`Refiner`)."""

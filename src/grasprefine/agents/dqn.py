@@ -144,6 +144,11 @@ class DQNRefiner:
     def __init__(self, config: DQNConfig | None = None) -> None:
         self.config = config or DQNConfig()
 
+    @property
+    def stops_early(self) -> bool:
+        """Whether the search ends at the first grasp meeting the session's stop rule."""
+        return self.config.early_stop
+
     def search(self, session: RefinementSession, rng: np.random.Generator, episode_rewards: list[float]) -> None:
         """Train on ``session``'s object for up to E episodes of T steps (see :class:`Refiner`)."""
         config = self.config
