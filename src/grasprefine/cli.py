@@ -274,8 +274,6 @@ def run(
 ) -> None:
     """Run (or resume) the whole experiment: label, try, classify, refine, verify, store, report."""
     from grasprefine.pipeline import load_config, run_experiment
-    from grasprefine.report import RunSummary
-    from grasprefine.store import ResultStore
 
     if executor not in ("local", "ray"):
         _fail(ValueError(f"executor must be local or ray, got {executor!r}"))
@@ -296,12 +294,18 @@ def run(
         )
     except (GraspRefineError, ValueError, RuntimeError) as error:
         _fail(error)
-    store = ResultStore(results)
-    try:
-        typer.echo("\n" + RunSummary.load(store).paper_table().markdown())
-    finally:
-        store.close()
-    typer.echo(f"\nreport: {out / 'report.html'} (and report.md)")
+    _print_summary(results, comparison=False)
+
+
+def _print_summary(results: Path, comparison: bool) -> None:
+    """Print a finished run's paper-style table (and the refiner comparison) and where its report is."""
+    from grasprefine.report import RunSummary
+
+    summary = RunSummary.read(results)
+    typer.echo("\n" + summary.paper_table().markdown())
+    if comparison:
+        typer.echo("\n" + summary.comparison_table().markdown())
+    typer.echo(f"\nreport: {results.parent / 'report.html'} (and report.md)")
 
 
 @app.command()
@@ -323,18 +327,9 @@ def demo(
 ) -> None:
     """A small run on built-in objects: 12 urdfs objects, every refiner on a failed candidate, reduced budget."""
     from grasprefine.pipeline import RunConfig, run_experiment
-    from grasprefine.report import RunSummary
-    from grasprefine.store import ResultStore
 
     settings = RunConfig(objects=objects, refiners=("dqn", "cem", "hill", "random"), refine="failed", budget=budget)
-    results = run_experiment(settings, out, echo=typer.echo)
-    store = ResultStore(results)
-    try:
-        summary = RunSummary.load(store)
-        typer.echo("\n" + summary.paper_table().markdown() + "\n\n" + summary.comparison_table().markdown())
-    finally:
-        store.close()
-    typer.echo(f"\nreport: {out / 'report.html'} (and report.md)")
+    _print_summary(run_experiment(settings, out, echo=typer.echo), comparison=True)
 
 
 def main() -> None:

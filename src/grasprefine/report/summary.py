@@ -6,6 +6,7 @@ import json
 import math
 import statistics
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from grasprefine.store import ResultStore
@@ -70,6 +71,19 @@ class RunSummary:
         refiners = list(config.get("refiners", sorted({r["refiner"] for r in refinements})))
         return RunSummary(store.rows("objects"), refinements, refiners, config)
 
+    def of(self, refiner: str) -> list[dict[str, Any]]:
+        """The refinements made by ``refiner``."""
+        return [r for r in self.refinements if r["refiner"] == refiner]
+
+    @staticmethod
+    def read(path: Path) -> RunSummary:
+        """:meth:`load` from the database file at ``path``."""
+        store = ResultStore(path)
+        try:
+            return RunSummary.load(store)
+        finally:
+            store.close()
+
     def count(self, object_class: str) -> int:
         """Objects of one class."""
         return sum(o["class"] == object_class for o in self.objects)
@@ -80,7 +94,7 @@ class RunSummary:
         excluded = self.count("excluded_too_wide")
         rows = []
         for refiner in self.refiners:
-            mine = [r for r in self.refinements if r["refiner"] == refiner]
+            mine = self.of(refiner)
             refined = sum(r["verified_success"] for r in mine)
             low, high = wilson_interval(refined, len(mine))
             rate = f"{100 * refined / len(mine):.0f} % [{100 * low:.0f}, {100 * high:.0f}]" if mine else "–"
@@ -114,7 +128,7 @@ class RunSummary:
         """Refiners at equal budget."""
         rows = []
         for refiner in self.refiners:
-            mine = [r for r in self.refinements if r["refiner"] == refiner]
+            mine = self.of(refiner)
             first = [r["trials_to_first_success"] for r in mine if r["trials_to_first_success"] is not None]
             rows.append(
                 [
