@@ -194,3 +194,22 @@ def test_label_image_converts_the_gripper_at_the_object_depth():
     result = label_image(_depth_of(mask), camera, 0.11, (0.008, 0.022, 0.035))
     assert result.jaw.max_opening_px == pytest.approx(0.11 * camera.fx / 0.66)
     assert len(result.candidates) >= 6
+
+
+def test_labels_do_not_depend_on_opencv_threads():
+    from grasprefine.labeling.skeleton import find_keypoints
+
+    mask = _blank()
+    cv2.ellipse(mask, (320, 240), (70, 25), 30.0, 0, 360, 1, -1)
+    mask[200:300, 300:315] = 1
+    previous = cv2.getNumThreads()
+    try:
+        runs = []
+        for threads in (1, 4):
+            cv2.setNumThreads(threads)
+            keypoints = find_keypoints(mask.astype(bool), LabelerConfig())
+            candidates = label_mask(mask.astype(bool), JAW).candidates
+            runs.append((keypoints.radii.tobytes(), keypoints.centres.tobytes(), [c.to_dict() for c in candidates]))
+    finally:
+        cv2.setNumThreads(previous)
+    assert runs[0] == runs[1]

@@ -1,9 +1,10 @@
 """Keypoints on the shape's skeleton (medial axis), each with the radius of its inscribed circle.
 
 The skeleton is scikit-image's thinning of the shape (one pixel wide, on the medial axis up to a pixel) and
-the inscribed radius at a skeleton pixel is its Euclidean distance to the background (OpenCV's exact distance
-transform). ``skimage.morphology.medial_axis`` gives the same axis but costs ≈ 30 ms per image in building its
-lookup table; thinning plus the distance transform costs ≈ 2 ms.
+the inscribed radius at a skeleton pixel is its Euclidean distance to the background (SciPy's exact
+distance transform; OpenCV's multi-threaded one differs in its last bits with the thread count, which made
+keypoint order, and so candidates, vary between runs). ``skimage.morphology.medial_axis`` gives the same axis
+but costs ≈ 30 ms per image in building its lookup table; thinning plus the distance transform costs a few ms.
 """
 
 from __future__ import annotations
@@ -11,9 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
-from scipy.ndimage import convolve
+from scipy.ndimage import convolve, distance_transform_edt
 from skimage.morphology import skeletonize
 
 from grasprefine.labeling.config import LabelerConfig
@@ -55,7 +55,7 @@ def find_keypoints(shape: np.ndarray, config: LabelerConfig) -> Keypoints:
     bottom, right = rows.max() + _PAD + 1, cols.max() + _PAD + 1
     crop = shape[top:bottom, left:right]
     skeleton[top:bottom, left:right] = skeletonize(crop)
-    radius[top:bottom, left:right] = cv2.distanceTransform(crop.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    radius[top:bottom, left:right] = distance_transform_edt(crop)
     skeleton &= radius >= config.min_keypoint_radius_px * scale
 
     ring = np.array([[1, 1, 1], [1, 0, 1], [1, 1, 1]])
