@@ -127,7 +127,7 @@ def test_cached_answer_equals_a_fresh_simulation(bar, tmp_path):
     fresh = GraspSimulator(DEFAULT_OBJECT).evaluate(rect, trials=3, seed=0, force=True)
     assert fresh == first.result
     reopened = ResultCache(path)
-    key = cache_key(bar.name, rect, 3, 0, 0, bar.config.digest())
+    key = cache_key(bar.name, rect, 3, 0, 0, bar.config.digest)
     assert reopened.get(key) == fresh and reopened.hits == 1
 
 

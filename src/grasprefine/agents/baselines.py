@@ -11,7 +11,6 @@ from typing import ClassVar
 
 import numpy as np
 
-from grasprefine.envs import EnvConfig, GraspRefineEnv
 from grasprefine.refinement import GraspLattice, RefinementSession, rank
 from grasprefine.types import GraspRect, wrap_angle_deg
 
@@ -46,7 +45,7 @@ class RandomWalkRefiner:
 
     def search(self, session: RefinementSession, rng: np.random.Generator, episode_rewards: list[float]) -> None:
         """Walk until the budget is spent or the session is solved (see :class:`Refiner`)."""
-        lattice = GraspRefineEnv(session=session, config=EnvConfig()).lattice
+        lattice = session.lattice()
         best_offsets = current = np.zeros(4, dtype=np.int64)
         best_rank = rank(session.best)
         while not (self.config.early_stop and session.solved):
@@ -91,7 +90,7 @@ class HillClimbRefiner:
 
     def search(self, session: RefinementSession, rng: np.random.Generator, episode_rewards: list[float]) -> None:
         """Climb until the budget is spent or the session is solved (see :class:`Refiner`)."""
-        lattice = GraspRefineEnv(session=session, config=EnvConfig()).lattice
+        lattice = session.lattice()
         current = np.zeros(4, dtype=np.int64)
         current_result = session.evaluate(lattice.rect(current)).result
         radius = np.asarray(self.config.restart_radius)
@@ -145,7 +144,7 @@ class CEMRefiner:
     def search(self, session: RefinementSession, rng: np.random.Generator, episode_rewards: list[float]) -> None:
         """Iterate until the budget is spent or the session is solved (see :class:`Refiner`)."""
         config = self.config
-        lattice = GraspRefineEnv(session=session, config=EnvConfig()).lattice
+        lattice = session.lattice()
         mean = np.array(session.start.as_tuple())
         std = np.array(config.initial_std)
         elites = max(1, round(config.elite_fraction * config.samples))

@@ -20,7 +20,7 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from grasprefine.refinement import GraspLattice, RefinementSession, meets_stop
+from grasprefine.refinement import RefinementSession, meets_stop
 from grasprefine.sim import GraspSimulator
 from grasprefine.types import GraspRect
 
@@ -104,12 +104,7 @@ class GraspRefineEnv(gym.Env):
                 workers=self.config.workers,
             )
         self.session = session
-        sim = session.simulator
-        top_depth = float(sim.image.depth[sim.image.mask].min()) if sim.image.mask.any() else sim.camera.position[2]
-        max_width = sim.config.gripper.max_opening * sim.camera.fx / top_depth
-        self.lattice = GraspLattice(
-            session.start, (sim.camera.width, sim.camera.height), self.config.min_width_px, max_width
-        )
+        self.lattice = session.lattice(self.config.min_width_px)
         self.action_space = gym.spaces.Discrete(9)
         self.observation_space = self._observation_space()
         self._offsets = np.zeros(4, dtype=np.int64)

@@ -12,6 +12,7 @@ import time
 from dataclasses import dataclass, field
 
 from grasprefine.refinement.cache import ResultCache, cache_key
+from grasprefine.refinement.lattice import GraspLattice
 from grasprefine.sim import GraspSimulator
 from grasprefine.types import GraspRect, GraspRefineError, GraspResult
 
@@ -87,7 +88,7 @@ class RefinementSession:
         recorded, then :class:`BudgetExhaustedError` is raised.
         """
         sim = self.simulator
-        digest = sim.config.digest()
+        digest = sim.config.digest
         keys = [cache_key(sim.name, rect, self.trials, self.seed, 0, digest) for rect in rects]
         found = [self.cache.get(key) for key in keys]
         new: dict[str, GraspRect] = {}
@@ -125,6 +126,15 @@ class RefinementSession:
         evaluation = Evaluation(result, cached, self.trials_used)
         self.history.append(evaluation)
         return evaluation
+
+    def lattice(self, min_width_px: float = 4.0) -> GraspLattice:
+        """The action lattice around ``start``: centres in the image, openings from ``min_width_px`` to the
+        gripper's maximum in pixels at the depth of the object's top."""
+        sim = self.simulator
+        mask, depth = sim.image.mask, sim.image.depth
+        top_depth = float(depth[mask].min()) if mask.any() else sim.camera.position[2]
+        max_width = sim.config.gripper.max_opening * sim.camera.fx / top_depth
+        return GraspLattice(self.start, (sim.camera.width, sim.camera.height), min_width_px, max_width)
 
     @property
     def wall_s(self) -> float:

@@ -7,6 +7,7 @@ pads with torsional friction. Looser settings let the pads sink into objects and
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from dataclasses import asdict, dataclass, field
@@ -186,6 +187,7 @@ class SimConfig:
         """Plain nested dictionary of every setting."""
         return asdict(self)
 
+    @functools.cached_property
     def digest(self) -> str:
         """Stable hash of every setting that can change a simulated result (the camera backend excluded)."""
         data = self.to_dict()
