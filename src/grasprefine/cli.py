@@ -320,6 +320,26 @@ def report(run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="Fold
 
 
 @app.command()
+def export(
+    run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="Folder of a run.")],
+    frame: Annotated[str, typer.Option(help="world, or robot (the UR5's base frame, with IK joints).")] = "world",
+    out: Annotated[Path | None, typer.Option(help="JSON file to write (default RUN_DIR/grasps_FRAME.json).")] = None,
+) -> None:
+    """Write the run's refined grasps as poses (position, quaternion, opening in metres) in JSON."""
+    from grasprefine.export import export_grasps
+
+    if not (run_dir / "results.sqlite").is_file():
+        _fail(ValueError(f"{run_dir} holds no results.sqlite: not a run folder"))
+    try:
+        entries = export_grasps(run_dir, frame)
+    except (GraspRefineError, ValueError) as error:
+        _fail(error)
+    path = out or run_dir / f"grasps_{frame}.json"
+    path.write_text(json.dumps(entries, indent=2) + "\n")
+    typer.echo(f"{len(entries)} grasps in the {frame} frame: {path}")
+
+
+@app.command()
 def demo(
     out: Annotated[Path, typer.Option("--out", help="Run folder of the demo.")] = Path("runs/demo"),
     objects: Annotated[int, typer.Option(min=1, help="urdfs objects.")] = 12,

@@ -1,0 +1,78 @@
+"""``grasprefine export RUN_DIR --frame world|robot``: the refined grasps as poses a real arm can take.
+
+Each refined grasp becomes the pose of the gripper frame (origin at the fingertip centre, z pointing down
+into the grasp, x along the closing axis) with the jaw opening, in the world frame or in the UR5's base frame
+(:class:`grasprefine.robots.ur5.Ur5Mount`). In the robot frame the flange pose and an inverse-kinematics
+solution (the one nearest the UR5's usual elbow-up home) are added, or ``"reachable": false``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from grasprefine.pipeline.config import config_from_dict
+from grasprefine.robots.ur5 import (
+    Ur5Mount,
+    flange_target,
+    inverse_kinematics,
+    matrix_to_quaternion,
+    top_down_grasp_pose,
+)
+from grasprefine.sim import GraspSimulator
+from grasprefine.store import ResultStore
+from grasprefine.types import GraspRect
+
+HOME_JOINTS = np.array([0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0])
+"""The UR5's usual elbow-up home configuration, radians: IK solutions nearest it are preferred."""
+
+
+def _pose_dict(pose: np.ndarray) -> dict[str, list[float]]:
+    return {"position": pose[:3, 3].tolist(), "quaternion_wxyz": matrix_to_quaternion(pose[:3, :3]).tolist()}
+
+
+def export_grasps(run_dir: Path, frame: str = "world", mount: Ur5Mount | None = None) -> list[dict[str, Any]]:
+    """One entry per refinement of the run (verified or not, as marked), in ``frame`` (``world``/``robot``)."""
+    if frame not in ("world", "robot"):
+        raise ValueError(f"frame must be 'world' or 'robot', got {frame!r}")
+    mount = mount or Ur5Mount()
+    store = ResultStore(run_dir / "results.sqlite")
+    try:
+        config = config_from_dict(json.loads(store.meta("config") or "{}"))
+        refinements = store.rows("refinements")
+    finally:
+        store.close()
+    simulators: dict[str, GraspSimulator] = {}
+    entries = []
+    for row in refinements:
+        sim = simulators.get(row["object"]) or simulators.setdefault(
+            row["object"], GraspSimulator(row["object"], config.sim)
+        )
+        rect = GraspRect(row["best_x"], row["best_y"], row["best_theta"], row["best_w"])
+        world = sim.to_world(rect)
+        pose = top_down_grasp_pose(np.array(world.position), world.yaw)
+        entry: dict[str, Any] = {
+            "object": row["object"],
+            "refiner": row["refiner"],
+            "verified_success": bool(row["verified_success"]),
+            "rect": list(rect.as_tuple()),
+            "opening_m": world.opening,
+            "frame": frame,
+        }
+        if frame == "world":
+            entry |= _pose_dict(pose)
+        else:
+            entry |= _pose_dict(np.linalg.inv(mount.base_pose()) @ pose)
+            flange = flange_target(pose, mount)
+            solutions = inverse_kinematics(flange)
+            entry["flange"] = _pose_dict(flange)
+            entry["reachable"] = bool(solutions)
+            if solutions:
+                best = min(solutions, key=lambda q: float(np.abs(np.angle(np.exp(1j * (q - HOME_JOINTS)))).sum()))
+                entry["joints_rad"] = best.tolist()
+        entries.append(entry)
+    return entries

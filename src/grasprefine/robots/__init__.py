@@ -1,0 +1,1 @@
+"""Robot arms: the UR5's kinematics and mounting."""

@@ -1,0 +1,80 @@
+"""UR5 kinematics against published values, inverse kinematics round trips, and grasp export."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from grasprefine.export import export_grasps
+from grasprefine.geometry import quat_geodesic_angle
+from grasprefine.pipeline import RunConfig, run_experiment
+from grasprefine.robots.ur5 import (
+    Ur5Mount,
+    flange_target,
+    forward_kinematics,
+    inverse_kinematics,
+    matrix_to_quaternion,
+    top_down_grasp_pose,
+)
+
+
+def test_forward_kinematics_at_zero_matches_the_published_ur5_pose():
+    pose = forward_kinematics(np.zeros(6))
+    # Standard-DH UR5 at all joints zero: flange at (a2 + a3, −(d4 + d6), d1 − d5).
+    assert pose[:3, 3] == pytest.approx([-0.81725, -0.19145, -0.005491], abs=1e-3)
+    assert pose[:3, :3] == pytest.approx(np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]]), abs=1e-9)
+
+
+def test_base_joint_turns_the_whole_arm():
+    pose = forward_kinematics(np.array([math.pi / 2, 0, 0, 0, 0, 0]))
+    assert pose[:3, 3] == pytest.approx([0.19145, -0.81725, -0.005491], abs=1e-3)
+
+
+def test_inverse_kinematics_round_trip():
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        joints = rng.uniform(-math.pi, math.pi, 6)
+        target = forward_kinematics(joints)
+        solutions = inverse_kinematics(target)
+        assert solutions
+        for solution in solutions:
+            reached = forward_kinematics(solution)
+            assert np.linalg.norm(reached[:3, 3] - target[:3, 3]) < 1e-3
+            angle = quat_geodesic_angle(matrix_to_quaternion(reached), matrix_to_quaternion(target))
+            assert math.degrees(angle) < 0.5
+
+
+def test_grasps_on_the_table_are_reachable_and_far_ones_are_not():
+    mount = Ur5Mount()
+    near = flange_target(top_down_grasp_pose(np.array([0.05, 0.02, 0.02]), 0.4), mount)
+    far = flange_target(top_down_grasp_pose(np.array([0.0, 1.2, 0.02]), 0.0), mount)
+    assert inverse_kinematics(near)
+    assert inverse_kinematics(far) == []
+
+
+def test_quaternion_of_known_rotations():
+    assert matrix_to_quaternion(np.eye(3)) == pytest.approx([1, 0, 0, 0])
+    half_turn_about_x = np.diag([1.0, -1.0, -1.0])
+    assert matrix_to_quaternion(half_turn_about_x) == pytest.approx([0, 1, 0, 0])
+
+
+def test_export_in_world_and_robot_frames(tmp_path):
+    config = RunConfig(objects=2, refiners=("cem",), refine="failed", budget=30)
+    run_experiment(config, tmp_path, workers=1, echo=lambda _: None, report=False)
+    world = export_grasps(tmp_path, "world")
+    robot = export_grasps(tmp_path, "robot")
+    assert world and len(world) == len(robot)
+    base = Ur5Mount().base_pose()
+    for w, r in zip(world, robot, strict=True):
+        assert np.linalg.norm(w["quaternion_wxyz"]) == pytest.approx(1.0)
+        assert 0.0 < w["opening_m"] <= 0.11
+        assert (base @ np.append(r["position"], 1.0))[:3] == pytest.approx(w["position"], abs=1e-9)
+        assert r["reachable"] and len(r["joints_rad"]) == 6
+        flange = forward_kinematics(np.array(r["joints_rad"]))
+        assert flange[:3, 3] == pytest.approx(r["flange"]["position"], abs=1e-6)
+    json.dumps(robot)  # plain JSON
+    with pytest.raises(ValueError, match="frame"):
+        export_grasps(tmp_path, "camera")
