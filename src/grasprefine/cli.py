@@ -320,6 +320,31 @@ def report(run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="Fold
 
 
 @app.command()
+def robustness(
+    run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="Folder of a run.")],
+    samples: Annotated[int, typer.Option(min=1, help="Perturbed executions per grasp.")] = 20,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the perturbations.")] = 0,
+) -> None:
+    """Success probability of refined and best geometric grasps under larger perturbations; updates the report."""
+    from grasprefine.report import write_report
+    from grasprefine.robustness import run_robustness
+
+    if not (run_dir / "results.sqlite").is_file():
+        _fail(ValueError(f"{run_dir} holds no results.sqlite: not a run folder"))
+    try:
+        rows = run_robustness(run_dir, samples=samples, seed=seed)
+    except (GraspRefineError, ValueError) as error:
+        _fail(error)
+    for row in rows:
+        typer.echo(
+            f"{row['object']} {row['grasp']:>16s}: {row['successes']}/{row['samples']} "
+            f"({100 * row['probability']:.0f} %, 95 % CI {100 * row['low']:.0f}–{100 * row['high']:.0f} %)"
+        )
+    _, html = write_report(run_dir)
+    typer.echo(f"report: {html}")
+
+
+@app.command()
 def export(
     run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="Folder of a run.")],
     frame: Annotated[str, typer.Option(help="world, or robot (the UR5's base frame, with IK joints).")] = "world",

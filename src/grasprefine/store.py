@@ -12,6 +12,8 @@ Schema (version 1; ``meta.schema_version``):
 * ``refinements(object, refiner, start_*, best_*, start_score, best_score, solved, verified_success,
   verified_score, trials_used, trials_to_first_success, evaluations, cache_hits, wall_s, episode_rewards)``.
 * ``verification_trials(object, refiner, trial, success, outcome, rotation_deg, score)``: the fresh trials.
+* ``robustness(object, grasp, x, y, theta, w, samples, successes, probability, low, high, seed)``: written by
+  ``grasprefine robustness``; ``grasp`` is ``geometric`` (the best candidate) or ``refined:REFINER``.
 
 An object's rows are committed together, so a run killed at any moment holds whole objects only; a resumed
 run skips the objects already present.
@@ -50,6 +52,11 @@ CREATE TABLE IF NOT EXISTS refinements (
     best_w REAL, start_score REAL, best_score REAL, solved INTEGER NOT NULL, verified_success INTEGER NOT NULL,
     verified_score REAL, trials_used INTEGER NOT NULL, trials_to_first_success INTEGER, evaluations INTEGER,
     cache_hits INTEGER, wall_s REAL, episode_rewards TEXT NOT NULL, PRIMARY KEY (object, refiner)
+);
+CREATE TABLE IF NOT EXISTS robustness (
+    object TEXT NOT NULL, grasp TEXT NOT NULL, x REAL, y REAL, theta REAL, w REAL, samples INTEGER NOT NULL,
+    successes INTEGER NOT NULL, probability REAL NOT NULL, low REAL NOT NULL, high REAL NOT NULL,
+    seed INTEGER NOT NULL, PRIMARY KEY (object, grasp)
 );
 CREATE TABLE IF NOT EXISTS verification_trials (
     object TEXT NOT NULL, refiner TEXT NOT NULL, trial INTEGER NOT NULL, success INTEGER NOT NULL,
@@ -190,6 +197,7 @@ class ResultStore:
             "trials": "object, candidate, trial",
             "refinements": "object, refiner",
             "verification_trials": "object, refiner, trial",
+            "robustness": "object, grasp",
             "meta": "key",
         }
         cursor = self.db.execute(f"SELECT * FROM {table} ORDER BY {order[table]}")

@@ -3,23 +3,13 @@
 from __future__ import annotations
 
 import json
-import math
 import statistics
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from grasprefine.stats import wilson_interval
 from grasprefine.store import ResultStore
-
-
-def wilson_interval(successes: int, total: int, z: float = 1.959964) -> tuple[float, float]:
-    """95 % Wilson score interval of a success rate (0, 0 when there are no trials)."""
-    if total == 0:
-        return (0.0, 0.0)
-    p = successes / total
-    centre = (p + z * z / (2 * total)) / (1 + z * z / total)
-    half = z * math.sqrt(p * (1 - p) / total + z * z / (4 * total * total)) / (1 + z * z / total)
-    return (max(0.0, centre - half), min(1.0, centre + half))
 
 
 @dataclass(frozen=True)
@@ -60,6 +50,7 @@ class RunSummary:
     refinements: list[dict[str, Any]]
     refiners: list[str]
     config: dict[str, Any]
+    robustness: list[dict[str, Any]]
 
     @staticmethod
     def load(store: ResultStore) -> RunSummary:
@@ -69,7 +60,7 @@ class RunSummary:
             row["episode_rewards"] = json.loads(row["episode_rewards"])
         config = json.loads(store.meta("config") or "{}")
         refiners = list(config.get("refiners", sorted({r["refiner"] for r in refinements})))
-        return RunSummary(store.rows("objects"), refinements, refiners, config)
+        return RunSummary(store.rows("objects"), refinements, refiners, config, store.rows("robustness"))
 
     def of(self, refiner: str) -> list[dict[str, Any]]:
         """The refinements made by ``refiner``."""
@@ -149,6 +140,34 @@ class RunSummary:
             "total wall (s)",
         ]
         return Table(headers, rows)
+
+    def robustness_table(self) -> Table:
+        """Success probability under robustness perturbations, per grasp kind (pooled over objects) and object."""
+        rows = []
+        for grasp in sorted({r["grasp"] for r in self.robustness}):
+            mine = [r for r in self.robustness if r["grasp"] == grasp]
+            successes, samples = sum(r["successes"] for r in mine), sum(r["samples"] for r in mine)
+            low, high = wilson_interval(successes, samples)
+            rows.append(
+                [
+                    grasp,
+                    "all objects",
+                    f"{successes}/{samples}",
+                    f"{100 * successes / samples:.0f} %",
+                    f"[{100 * low:.0f}, {100 * high:.0f}]",
+                ]
+            )
+        for r in self.robustness:
+            rows.append(
+                [
+                    r["grasp"],
+                    r["object"],
+                    f"{r['successes']}/{r['samples']}",
+                    f"{100 * r['probability']:.0f} %",
+                    f"[{100 * r['low']:.0f}, {100 * r['high']:.0f}]",
+                ]
+            )
+        return Table(["grasp", "object", "successes", "success probability", "95 % CI"], rows)
 
     def error_table(self) -> Table:
         """Every object that failed, with its reason."""

@@ -70,6 +70,11 @@ def _sections(summary: RunSummary) -> list[tuple[str, str, object]]:
         ("Summary", intro, summary.paper_table()),
         ("Refiners at equal budget", "", summary.comparison_table()),
         ("Time per stage", "", summary.stage_table()),
+        (
+            "Robustness",
+            "" if summary.robustness else "Not checked (run `grasprefine robustness RUN_DIR`).",
+            summary.robustness_table(),
+        ),
         ("Errors", "" if summary.error_table().rows else "No object failed.", summary.error_table()),
     ]
 

@@ -4,10 +4,12 @@ from grasprefine.sim.config import (
     CameraConfig,
     GripperConfig,
     PhysicsConfig,
+    RobustnessConfig,
     SceneConfig,
     SimConfig,
     TrialConfig,
 )
+from grasprefine.sim.grasp import Perturbation
 from grasprefine.sim.simulator import GraspSimulator, ObjectExcludedError
 
 __all__ = [
@@ -15,7 +17,9 @@ __all__ = [
     "GraspSimulator",
     "GripperConfig",
     "ObjectExcludedError",
+    "Perturbation",
     "PhysicsConfig",
+    "RobustnessConfig",
     "SceneConfig",
     "SimConfig",
     "TrialConfig",

@@ -174,6 +174,27 @@ class TrialConfig:
 
 
 @dataclass(frozen=True)
+class RobustnessConfig:
+    """Perturbations of a robustness check, larger than the trials' (the "robust grasp" of Dex-Net).
+
+    Attributes:
+        object_position: the object moved by uniform ± this along world x and y, metres.
+        object_yaw_deg: the object turned by uniform ± this about world z, degrees.
+        friction_scale: pad and object friction scaled by a factor uniform in this range.
+        mass_scale: object mass and inertia scaled by a factor uniform in this range.
+        execution_position: the grasp executed off by uniform ± this along x and y, metres.
+        execution_yaw_deg: the grasp executed turned by uniform ± this, degrees.
+    """
+
+    object_position: float = 0.005
+    object_yaw_deg: float = 5.0
+    friction_scale: tuple[float, float] = (0.5, 1.5)
+    mass_scale: tuple[float, float] = (0.5, 2.0)
+    execution_position: float = 0.002
+    execution_yaw_deg: float = 2.0
+
+
+@dataclass(frozen=True)
 class SimConfig:
     """All simulator settings in one place."""
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from grasprefine.geometry import quat_geodesic_angle
 from grasprefine.sim._mujoco import mujoco
-from grasprefine.sim.config import SimConfig, TrialConfig
+from grasprefine.sim.config import RobustnessConfig, SimConfig, TrialConfig
 from grasprefine.sim.scene import SceneIds
 from grasprefine.types import Outcome, TrialResult, WorldGrasp
 
@@ -28,19 +28,30 @@ _ROLE_OTHER, _ROLE_OBJECT, _ROLE_PAD_LEFT, _ROLE_PAD_RIGHT, _ROLE_GRIPPER = rang
 
 @dataclass(frozen=True)
 class Perturbation:
-    """The seeded differences between trials of the same grasp.
+    """What differs between executions of the same grasp.
+
+    Trials perturb only the grasp execution and friction (:meth:`draw`); robustness checks also move the
+    object and change its mass (:meth:`draw_robust`).
 
     Attributes:
         dx: grasp-centre offset along world x, metres.
         dy: grasp-centre offset along world y, metres.
-        dyaw_deg: yaw offset, degrees.
+        dyaw_deg: grasp yaw offset, degrees.
         friction_scale: factor on the sliding friction of the pads and the object.
+        object_dx: object moved along world x from its resting pose, metres.
+        object_dy: object moved along world y, metres.
+        object_dyaw_deg: object turned about world z (about its own position), degrees.
+        mass_scale: factor on the object's mass and inertia.
     """
 
     dx: float = 0.0
     dy: float = 0.0
     dyaw_deg: float = 0.0
     friction_scale: float = 1.0
+    object_dx: float = 0.0
+    object_dy: float = 0.0
+    object_dyaw_deg: float = 0.0
+    mass_scale: float = 1.0
 
     @staticmethod
     def draw(config: TrialConfig, seed: int, trial_index: int) -> Perturbation:
@@ -50,6 +61,18 @@ class Perturbation:
         dyaw = rng.uniform(-config.yaw_jitter_deg, config.yaw_jitter_deg)
         scale = rng.uniform(1.0 - config.friction_jitter, 1.0 + config.friction_jitter)
         return Perturbation(float(dx), float(dy), float(dyaw), float(scale))
+
+    @staticmethod
+    def draw_robust(config: RobustnessConfig, seed: int, sample: int) -> Perturbation:
+        """Robustness sample ``sample`` for ``seed`` (a stream separate from the trials')."""
+        rng = np.random.default_rng(np.random.SeedSequence([seed, sample, 0x0B]))
+        dx, dy = rng.uniform(-config.execution_position, config.execution_position, size=2)
+        dyaw = rng.uniform(-config.execution_yaw_deg, config.execution_yaw_deg)
+        friction = rng.uniform(*config.friction_scale)
+        odx, ody = rng.uniform(-config.object_position, config.object_position, size=2)
+        oyaw = rng.uniform(-config.object_yaw_deg, config.object_yaw_deg)
+        mass = rng.uniform(*config.mass_scale)
+        return Perturbation(*(float(v) for v in (dx, dy, dyaw, friction, odx, ody, oyaw, mass)))
 
 
 StepObserver = Callable[[mujoco.MjData], None]
@@ -77,6 +100,9 @@ class TrialRunner:
         self._settled_quat = self.data.qpos[ids.object_qpos][3:].copy()
         self._friction_geoms = np.concatenate([ids.object_geoms, np.array(ids.pad_geoms)])
         self._base_friction = model.geom_friction[self._friction_geoms, 0].copy()
+        self._base_mass = float(model.body_mass[ids.object_body])
+        self._base_inertia = model.body_inertia[ids.object_body].copy()
+        self._start_pos, self._start_quat = self._settled_pos, self._settled_quat
         roles = np.full(model.ngeom + 1, _ROLE_OTHER, dtype=np.int8)
         roles[ids.gripper_geoms] = _ROLE_GRIPPER
         roles[ids.object_geoms] = _ROLE_OBJECT
@@ -103,6 +129,8 @@ class TrialRunner:
             return self._measure(touched or touched_late, max_lift, perturbation, self.config.trial)
         finally:
             self.model.geom_friction[self._friction_geoms, 0] = self._base_friction
+            self.model.body_mass[self.ids.object_body] = self._base_mass
+            self.model.body_inertia[self.ids.object_body] = self._base_inertia
 
     # -- phases -------------------------------------------------------------------------------------------
 
@@ -110,6 +138,9 @@ class TrialRunner:
         model, data, ids = self.model, self.data, self.ids
         mujoco.mj_setState(model, data, self._settled, STATE_SPEC)
         model.geom_friction[self._friction_geoms, 0] = self._base_friction * perturbation.friction_scale
+        model.body_mass[ids.object_body] = self._base_mass * perturbation.mass_scale
+        model.body_inertia[ids.object_body] = self._base_inertia * perturbation.mass_scale
+        self._move_object(perturbation)
         x = grasp.position[0] + perturbation.dx
         y = grasp.position[1] + perturbation.dy
         yaw = grasp.yaw + math.radians(perturbation.dyaw_deg)
@@ -121,6 +152,19 @@ class TrialRunner:
         data.ctrl[ids.actuators[:4]] = pose
         data.ctrl[ids.actuators[4]] = grasp.opening
         self._warnings_before = int(data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+
+    def _move_object(self, perturbation: Perturbation) -> None:
+        """Shift and turn the resting object (a flat move keeps it resting) and record its start pose."""
+        qpos = self.data.qpos[self.ids.object_qpos]
+        if perturbation.object_dx or perturbation.object_dy or perturbation.object_dyaw_deg:
+            half = math.radians(perturbation.object_dyaw_deg) / 2.0
+            turn = np.array([math.cos(half), 0.0, 0.0, math.sin(half)])
+            quat = np.empty(4)
+            mujoco.mju_mulQuat(quat, turn, qpos[3:])
+            qpos[:3] += (perturbation.object_dx, perturbation.object_dy, 0.0)
+            qpos[3:] = quat
+            self.data.qpos[self.ids.object_qpos] = qpos
+        self._start_pos, self._start_quat = qpos[:3].copy(), qpos[3:].copy()
 
     def _steps(self, count: int, observer: StepObserver | None) -> bool:
         """Step ``count`` times; True if the gripper touched the object at a checked step."""
@@ -187,7 +231,7 @@ class TrialRunner:
             if k % TOUCH_CHECK_PERIOD == 0:
                 max_z = max(max_z, self.data.qpos[self._object_z])
         max_z = max(max_z, self.data.qpos[self._object_z])
-        return float(max_z - self._settled_pos[2]), touched
+        return float(max_z - self._start_pos[2]), touched
 
     # -- judging ------------------------------------------------------------------------------------------
 
@@ -200,8 +244,8 @@ class TrialRunner:
         quat = data.qpos[ids.object_qpos][3:]
         opening = float(data.qpos[ids.finger_qpos].sum())
         sim_error = self._sim_error()
-        lift = float(pos[2] - self._settled_pos[2]) if sim_error is None else 0.0
-        rotation = quat_geodesic_angle(self._settled_quat, quat) if sim_error is None else 0.0
+        lift = float(pos[2] - self._start_pos[2]) if sim_error is None else 0.0
+        rotation = quat_geodesic_angle(self._start_quat, quat) if sim_error is None else 0.0
         left, right = _pads_holding(data, self._roles)
         success = (
             sim_error is None
@@ -242,7 +286,7 @@ class TrialRunner:
         if speed > self.config.trial.max_object_speed:
             return f"object shot away at {speed:.1f} m/s"
         pos = data.qpos[ids.object_qpos][:3]
-        if pos[2] < -0.05 or np.linalg.norm(pos[:2] - self._settled_pos[:2]) > 1.0:
+        if pos[2] < -0.05 or np.linalg.norm(pos[:2] - self._start_pos[:2]) > 1.0:
             return f"object left the workspace (at {np.round(pos, 3).tolist()} m)"
         return None
 

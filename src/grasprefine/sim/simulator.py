@@ -224,6 +224,12 @@ class GraspSimulator:
         """Run trial ``trial_index`` of ``world`` with the perturbation drawn from ``(seed, trial_index)``."""
         return self._trial(self._runner, world, seed, trial_index, observer)
 
+    def run_perturbed(
+        self, world: WorldGrasp, perturbation: Perturbation, observer: StepObserver | None = None
+    ) -> TrialResult:
+        """Run ``world`` once under an explicit perturbation (e.g. :meth:`Perturbation.draw_robust`)."""
+        return self._runner.run(world, perturbation, observer)
+
     def _trial(
         self, runner: TrialRunner, world: WorldGrasp, seed: int, index: int, observer: StepObserver | None = None
     ) -> TrialResult:
