@@ -242,39 +242,17 @@ class TrialRunner:
         data, ids = self.data, self.ids
         pos = data.qpos[ids.object_qpos][:3]
         quat = data.qpos[ids.object_qpos][3:]
-        opening = float(data.qpos[ids.finger_qpos].sum())
-        sim_error = self._sim_error()
-        lift = float(pos[2] - self._start_pos[2]) if sim_error is None else 0.0
-        rotation = quat_geodesic_angle(self._start_quat, quat) if sim_error is None else 0.0
         left, right = _pads_holding(data, self._roles)
-        success = (
-            sim_error is None
-            and lift >= trial.success_lift_fraction * trial.lift_height
-            and left
-            and right
-            and opening >= trial.min_final_opening
+        measured = Measurement(
+            lift=float(pos[2] - self._start_pos[2]),
+            max_lift=max_lift,
+            rotation=quat_geodesic_angle(self._start_quat, quat),
+            opening=float(data.qpos[ids.finger_qpos].sum()),
+            touched=touched,
+            held_left=left,
+            held_right=right,
         )
-        if success:
-            stable = math.degrees(rotation) <= trial.stable_rotation_deg
-            outcome = Outcome.LIFTED_STABLE if stable else Outcome.LIFTED_ROTATED
-            score = 1.0 - rotation / math.pi
-        else:
-            dropped = sim_error is None and max_lift >= trial.dropped_lift
-            outcome = Outcome.DROPPED if dropped else Outcome.NO_LIFT
-            # A clean miss (never touched) or a sim error scores exactly -1 (paper §III-B).
-            score = -1.0 + rotation / math.pi if touched and sim_error is None else -1.0
-        return TrialResult(
-            success=bool(success),
-            outcome=outcome,
-            rotation_deg=math.degrees(rotation),
-            score=float(score),
-            lift_m=lift,
-            max_lift_m=float(max_lift) if sim_error is None else 0.0,
-            final_opening_m=opening,
-            touched=bool(touched),
-            sim_error=sim_error,
-            perturbation=asdict(perturbation),
-        )
+        return judge(measured, self._sim_error(), perturbation, trial)
 
     def _sim_error(self) -> str | None:
         data, ids = self.data, self.ids
@@ -289,6 +267,63 @@ class TrialRunner:
         if pos[2] < -0.05 or np.linalg.norm(pos[:2] - self._start_pos[:2]) > 1.0:
             return f"object left the workspace (at {np.round(pos, 3).tolist()} m)"
         return None
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What a trial measured at its end, whatever the physics engine.
+
+    Attributes:
+        lift: rise of the object since the grasp began, metres.
+        max_lift: largest rise during lift and hold, metres.
+        rotation: geodesic angle between the object's orientations at the start and the end, radians.
+        opening: final jaw opening, metres.
+        touched: whether the gripper touched the object at any checked moment.
+        held_left: whether the object touches the left pad at the end.
+        held_right: whether the object touches the right pad at the end.
+    """
+
+    lift: float
+    max_lift: float
+    rotation: float
+    opening: float
+    touched: bool
+    held_left: bool
+    held_right: bool
+
+
+def judge(measured: Measurement, sim_error: str | None, perturbation: Perturbation, trial: TrialConfig) -> TrialResult:
+    """The trial's success, outcome and score (paper §III-A and eq. 1) from its measurements."""
+    valid = sim_error is None
+    lift = measured.lift if valid else 0.0
+    rotation = measured.rotation if valid else 0.0
+    success = (
+        valid
+        and lift >= trial.success_lift_fraction * trial.lift_height
+        and measured.held_left
+        and measured.held_right
+        and measured.opening >= trial.min_final_opening
+    )
+    if success:
+        stable = math.degrees(rotation) <= trial.stable_rotation_deg
+        outcome = Outcome.LIFTED_STABLE if stable else Outcome.LIFTED_ROTATED
+        score = 1.0 - rotation / math.pi
+    else:
+        outcome = Outcome.DROPPED if valid and measured.max_lift >= trial.dropped_lift else Outcome.NO_LIFT
+        # A clean miss (never touched) or a sim error scores exactly -1 (paper §III-B).
+        score = -1.0 + rotation / math.pi if measured.touched and valid else -1.0
+    return TrialResult(
+        success=bool(success),
+        outcome=outcome,
+        rotation_deg=math.degrees(rotation),
+        score=float(score),
+        lift_m=lift,
+        max_lift_m=float(measured.max_lift) if valid else 0.0,
+        final_opening_m=measured.opening,
+        touched=bool(measured.touched),
+        sim_error=sim_error,
+        perturbation=asdict(perturbation),
+    )
 
 
 def _touching(data: mujoco.MjData, roles: np.ndarray) -> bool:
