@@ -345,6 +345,24 @@ def robustness(
 
 
 @app.command()
+def transfer(run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="Folder of a run.")]) -> None:
+    """Re-run every refined grasp and failed start of a run in PyBullet; report the agreement."""
+    from grasprefine.report import write_report
+    from grasprefine.transfer import agreement, run_transfer
+
+    if not (run_dir / "results.sqlite").is_file():
+        _fail(ValueError(f"{run_dir} holds no results.sqlite: not a run folder"))
+    try:
+        rows = run_transfer(run_dir)
+    except (GraspRefineError, ValueError) as error:
+        _fail(error)
+    for key, (agree, total) in agreement(rows).items():
+        typer.echo(f"{key.replace('_', ' ')}: {agree}/{total}")
+    _, html = write_report(run_dir)
+    typer.echo(f"report: {html}")
+
+
+@app.command()
 def export(
     run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="Folder of a run.")],
     frame: Annotated[str, typer.Option(help="world, or robot (the UR5's base frame, with IK joints).")] = "world",

@@ -14,6 +14,8 @@ Schema (version 1; ``meta.schema_version``):
 * ``verification_trials(object, refiner, trial, success, outcome, rotation_deg, score)``: the fresh trials.
 * ``robustness(object, grasp, x, y, theta, w, samples, successes, probability, low, high, seed)``: written by
   ``grasprefine robustness``; ``grasp`` is ``geometric`` (the best candidate) or ``refined:REFINER``.
+* ``transfer(object, refiner, grasp, engine, mujoco_success, successes, trials, success, outcomes)``: written by
+  ``grasprefine transfer``; ``grasp`` is ``start`` or ``best``.
 
 An object's rows are committed together, so a run killed at any moment holds whole objects only; a resumed
 run skips the objects already present.
@@ -57,6 +59,11 @@ CREATE TABLE IF NOT EXISTS robustness (
     object TEXT NOT NULL, grasp TEXT NOT NULL, x REAL, y REAL, theta REAL, w REAL, samples INTEGER NOT NULL,
     successes INTEGER NOT NULL, probability REAL NOT NULL, low REAL NOT NULL, high REAL NOT NULL,
     seed INTEGER NOT NULL, PRIMARY KEY (object, grasp)
+);
+CREATE TABLE IF NOT EXISTS transfer (
+    object TEXT NOT NULL, refiner TEXT NOT NULL, grasp TEXT NOT NULL, engine TEXT NOT NULL,
+    mujoco_success INTEGER NOT NULL, successes INTEGER NOT NULL, trials INTEGER NOT NULL, success INTEGER NOT NULL,
+    outcomes TEXT NOT NULL, PRIMARY KEY (object, refiner, grasp, engine)
 );
 CREATE TABLE IF NOT EXISTS verification_trials (
     object TEXT NOT NULL, refiner TEXT NOT NULL, trial INTEGER NOT NULL, success INTEGER NOT NULL,
@@ -198,6 +205,7 @@ class ResultStore:
             "refinements": "object, refiner",
             "verification_trials": "object, refiner, trial",
             "robustness": "object, grasp",
+            "transfer": "object, refiner, grasp, engine",
             "meta": "key",
         }
         cursor = self.db.execute(f"SELECT * FROM {table} ORDER BY {order[table]}")

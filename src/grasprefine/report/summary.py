@@ -51,6 +51,7 @@ class RunSummary:
     refiners: list[str]
     config: dict[str, Any]
     robustness: list[dict[str, Any]]
+    transfer: list[dict[str, Any]]
 
     @staticmethod
     def load(store: ResultStore) -> RunSummary:
@@ -60,7 +61,9 @@ class RunSummary:
             row["episode_rewards"] = json.loads(row["episode_rewards"])
         config = json.loads(store.meta("config") or "{}")
         refiners = list(config.get("refiners", sorted({r["refiner"] for r in refinements})))
-        return RunSummary(store.rows("objects"), refinements, refiners, config, store.rows("robustness"))
+        return RunSummary(
+            store.rows("objects"), refinements, refiners, config, store.rows("robustness"), store.rows("transfer")
+        )
 
     def of(self, refiner: str) -> list[dict[str, Any]]:
         """The refinements made by ``refiner``."""
@@ -168,6 +171,23 @@ class RunSummary:
                 ]
             )
         return Table(["grasp", "object", "successes", "success probability", "95 % CI"], rows)
+
+    def transfer_table(self) -> Table:
+        """Agreement of the second physics engine with MuJoCo, per refiner."""
+        rows = []
+        for refiner in sorted({r["refiner"] for r in self.transfer}):
+            mine = [r for r in self.transfer if r["refiner"] == refiner]
+            refined = [r for r in mine if r["grasp"] == "best" and r["mujoco_success"]]
+            starts = [r for r in mine if r["grasp"] == "start"]
+            rows.append(
+                [
+                    refiner,
+                    mine[0]["engine"],
+                    f"{sum(r['success'] for r in refined)}/{len(refined)}",
+                    f"{sum(not r['success'] for r in starts)}/{len(starts)}",
+                ]
+            )
+        return Table(["refiner", "engine", "refined grasps still succeeding", "failed starts still failing"], rows)
 
     def error_table(self) -> Table:
         """Every object that failed, with its reason."""

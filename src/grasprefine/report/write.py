@@ -75,6 +75,11 @@ def _sections(summary: RunSummary) -> list[tuple[str, str, object]]:
             "" if summary.robustness else "Not checked (run `grasprefine robustness RUN_DIR`).",
             summary.robustness_table(),
         ),
+        (
+            "Transfer to a second physics engine",
+            "" if summary.transfer else "Not checked (run `grasprefine transfer RUN_DIR`).",
+            summary.transfer_table(),
+        ),
         ("Errors", "" if summary.error_table().rows else "No object failed.", summary.error_table()),
     ]
 

@@ -1,0 +1,249 @@
+"""The same scene and grasp in PyBullet: a second physics engine to check that grasps transfer.
+
+The object (its convex pieces, mass, centre of mass and inertia), the table, the gripper's dimensions,
+masses, grip force and closing speed, and the trial's phases are those of the MuJoCo simulator; the grasp is
+the same :class:`WorldGrasp`, judged by the same :func:`judge`. PyBullet's ``restoreState`` is not
+reproducible, so every trial builds a fresh client and settles the object again (deterministic). Bullet
+multiplies the two frictions of a contact (MuJoCo takes the larger), so a trial's friction factor scales the
+object's friction only.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from grasprefine.geometry import quat_geodesic_angle
+from grasprefine.objects.model import ObjectModel
+from grasprefine.sim.config import SimConfig
+from grasprefine.sim.grasp import Measurement, Perturbation, judge
+from grasprefine.types import TrialResult, WorldGrasp
+
+TIMESTEP = 1.0 / 240.0
+"""PyBullet's default step, seconds (2 ms makes it ≈ 2× slower again without changing the labels much)."""
+
+_X, _Y, _Z, _YAW, _LEFT, _RIGHT = range(6)
+
+
+def _quat_xyzw_to_wxyz(q: tuple[float, float, float, float]) -> np.ndarray:
+    return np.array([q[3], q[0], q[1], q[2]])
+
+
+class PyBulletGraspSimulator:
+    """Grasp trials of one object in PyBullet (``pip install pybullet``, a dependency of grasprefine).
+
+    Args:
+        obj: the object model (the same one the MuJoCo simulator uses).
+        config: simulator settings (gripper, scene and trial settings are shared).
+    """
+
+    def __init__(self, obj: ObjectModel, config: SimConfig | None = None) -> None:
+        self.object = obj
+        self.config = config or SimConfig()
+        self._folder = tempfile.TemporaryDirectory(prefix="grasprefine-pybullet-")
+        self._meshes = []
+        for index, hull in enumerate(obj.hulls):
+            path = Path(self._folder.name) / f"piece_{index}.obj"
+            lines = [f"v {x:.9g} {y:.9g} {z:.9g}\n" for x, y, z in hull.vertices]
+            lines += [f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in hull.faces]
+            path.write_text("".join(lines))
+            self._meshes.append(str(path))
+
+    def run_trial(self, world: WorldGrasp, perturbation: Perturbation) -> TrialResult:
+        """One trial of ``world`` under ``perturbation`` (execution offsets and friction), in a fresh client."""
+        import pybullet
+        from pybullet_utils import bullet_client
+
+        client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        try:
+            return _Trial(client, pybullet, self, world, perturbation).run()
+        finally:
+            client.disconnect()
+
+
+class _Trial:
+    """One PyBullet trial: build, settle, grasp, measure."""
+
+    def __init__(self, client, pb, owner: PyBulletGraspSimulator, world: WorldGrasp, perturbation: Perturbation):
+        self.c, self.pb, self.owner, self.world, self.perturbation = client, pb, owner, world, perturbation
+        self.config = owner.config
+        self.c.setTimeStep(TIMESTEP)
+        self.c.setGravity(0, 0, self.config.physics.gravity)
+        self.c.setPhysicsEngineParameter(numSolverIterations=100)
+        plane = self.c.createCollisionShape(pb.GEOM_PLANE)
+        self.table = self.c.createMultiBody(0, plane)
+        self.c.changeDynamics(self.table, -1, lateralFriction=self.config.physics.friction[0])
+        self.body = self._add_object()
+        self.gripper = self._add_gripper()
+
+    # -- building ---------------------------------------------------------------------------------------
+
+    def _add_object(self) -> int:
+        obj, pb = self.owner.object, self.pb
+        props = obj.mass_properties()
+        shape = self.c.createCollisionShapeArray(
+            [pb.GEOM_MESH] * len(self.owner._meshes),
+            fileNames=self.owner._meshes,
+            meshScales=[[1.0, 1.0, 1.0]] * len(self.owner._meshes),
+        )
+        eigenvalues, eigenvectors = np.linalg.eigh(props.inertia)
+        if np.linalg.det(eigenvectors) < 0:
+            eigenvectors[:, 0] *= -1
+        from grasprefine.robots.ur5 import matrix_to_quaternion
+
+        w, x, y, z = matrix_to_quaternion(eigenvectors)
+        vertices = obj.vertices
+        centre = (vertices[:, :2].max(axis=0) + vertices[:, :2].min(axis=0)) / 2.0
+        start = [-centre[0], -centre[1], self.config.scene.drop_height - vertices[:, 2].min()]
+        body = self.c.createMultiBody(
+            props.mass,
+            shape,
+            basePosition=start,
+            baseInertialFramePosition=props.com.tolist(),
+            baseInertialFrameOrientation=[x, y, z, w],
+        )
+        friction = self.config.physics.friction[0] * self.perturbation.friction_scale
+        self.c.changeDynamics(
+            body,
+            -1,
+            lateralFriction=friction,
+            localInertiaDiagonal=eigenvalues.tolist(),
+            spinningFriction=self.config.physics.friction[1],
+            rollingFriction=0.0,
+        )
+        return body
+
+    def _add_gripper(self) -> int:
+        g, pb, c = self.config.gripper, self.pb, self.c
+        pad_t, pad_w, pad_h = g.pad_size
+        palm_z = g.finger_length + g.palm_size[2] / 2
+        palm = c.createCollisionShape(
+            pb.GEOM_BOX, halfExtents=[s / 2 for s in g.palm_size], collisionFramePosition=[0, 0, palm_z]
+        )
+        pad = c.createCollisionShape(pb.GEOM_BOX, halfExtents=[pad_t / 2, pad_w / 2, pad_h / 2])
+        light = 1e-3
+        body = c.createMultiBody(
+            baseMass=0,
+            basePosition=[0, 0, 0],
+            linkMasses=[light, light, light, g.palm_mass, g.finger_mass, g.finger_mass],
+            linkCollisionShapeIndices=[-1, -1, -1, palm, pad, pad],
+            linkVisualShapeIndices=[-1] * 6,
+            linkPositions=[
+                [0, 0, 0],
+                [0, 0, 0],
+                [0, 0, 0],
+                [0, 0, 0],
+                [pad_t / 2, 0, pad_h / 2],
+                [-pad_t / 2, 0, pad_h / 2],
+            ],
+            linkOrientations=[[0, 0, 0, 1]] * 6,
+            linkInertialFramePositions=[[0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, palm_z], [0, 0, 0], [0, 0, 0]],
+            linkInertialFrameOrientations=[[0, 0, 0, 1]] * 6,
+            linkParentIndices=[0, 1, 2, 3, 4, 4],
+            linkJointTypes=[
+                pb.JOINT_PRISMATIC,
+                pb.JOINT_PRISMATIC,
+                pb.JOINT_PRISMATIC,
+                pb.JOINT_REVOLUTE,
+                pb.JOINT_PRISMATIC,
+                pb.JOINT_PRISMATIC,
+            ],
+            linkJointAxis=[[1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 0, 1], [1, 0, 0], [-1, 0, 0]],
+        )
+        # The yaw link's frame is the fingertip centre (as in MuJoCo); the palm box sits at the palm's height.
+        for link in (_LEFT, _RIGHT):
+            c.changeDynamics(body, link, lateralFriction=g.pad_friction[0], spinningFriction=g.pad_friction[1])
+        c.setCollisionFilterPair(body, body, _LEFT, _RIGHT, 0)
+        return body
+
+    # -- running ----------------------------------------------------------------------------------------
+
+    def _hold(self, pose: list[float], opening: float) -> None:
+        g, c, pb = self.config.gripper, self.c, self.pb
+        forces = [g.palm_force_limit] * 3 + [20.0]
+        for joint, target, force in zip((_X, _Y, _Z, _YAW), pose, forces, strict=True):
+            c.setJointMotorControl2(self.gripper, joint, pb.POSITION_CONTROL, targetPosition=target, force=force)
+        for joint in (_LEFT, _RIGHT):
+            c.setJointMotorControl2(
+                self.gripper,
+                joint,
+                pb.POSITION_CONTROL,
+                targetPosition=opening / 2,
+                force=g.grip_force,
+                maxVelocity=g.closing_speed / 2,
+            )
+
+    def _steps(self, seconds: float) -> None:
+        for _ in range(max(1, round(seconds / TIMESTEP))):
+            self.c.stepSimulation()
+            self._track()
+
+    def _track(self) -> None:
+        if not self.touched and self.c.getContactPoints(self.gripper, self.body):
+            self.touched = True
+        z = self.c.getBasePositionAndOrientation(self.body)[0][2]
+        self.max_z = max(self.max_z, z)
+
+    def _settle(self) -> None:
+        g = self.config.gripper
+        park = [0.0, 0.0, 0.45, 0.0]
+        for joint, value in zip((_X, _Y, _Z, _YAW), park, strict=True):
+            self.c.resetJointState(self.gripper, joint, value)
+        self._hold(park, g.max_opening)
+        for _ in range(round(self.config.scene.settle_max_time / TIMESTEP)):
+            self.c.stepSimulation()
+            v, w = self.c.getBaseVelocity(self.body)
+            if np.linalg.norm(v) + np.linalg.norm(w) * 0.1 < self.config.scene.settle_speed:
+                break
+
+    def run(self) -> TrialResult:
+        world, p, trial = self.world, self.perturbation, self.config.trial
+        self._settle()
+        start_pos, start_orn = self.c.getBasePositionAndOrientation(self.body)
+        self.touched, self.max_z = False, start_pos[2]
+        x, y = world.position[0] + p.dx, world.position[1] + p.dy
+        yaw = world.yaw + math.radians(p.dyaw_deg)
+        for joint, value in zip((_X, _Y, _Z, _YAW), (x, y, world.approach_height, yaw), strict=True):
+            self.c.resetJointState(self.gripper, joint, value)
+        for joint in (_LEFT, _RIGHT):
+            self.c.resetJointState(self.gripper, joint, world.opening / 2)
+        descent = world.approach_height - world.position[2]
+        steps = max(1, math.ceil(descent / (trial.descend_speed * TIMESTEP)))
+        for k in range(1, steps + 1):
+            self._hold([x, y, world.approach_height - descent * k / steps, yaw], world.opening)
+            self.c.stepSimulation()
+            self._track()
+        self._steps(0.05)
+        self._hold([x, y, world.position[2], yaw], 0.0)
+        self._steps(world.opening / self.config.gripper.closing_speed + 0.15)
+        lift_steps = max(1, math.ceil(trial.lift_height / (trial.lift_speed * TIMESTEP)))
+        for k in range(1, lift_steps + 1):
+            self._hold([x, y, world.position[2] + trial.lift_height * k / lift_steps, yaw], 0.0)
+            self.c.stepSimulation()
+            self._track()
+        self._steps(trial.hold_time)
+        return self._measure(start_pos, start_orn)
+
+    def _measure(self, start_pos, start_orn) -> TrialResult:
+        pos, orn = self.c.getBasePositionAndOrientation(self.body)
+        velocity = np.linalg.norm(self.c.getBaseVelocity(self.body)[0])
+        opening = sum(self.c.getJointState(self.gripper, j)[0] for j in (_LEFT, _RIGHT))
+        held = [bool(self.c.getContactPoints(self.gripper, self.body, linkIndexA=j)) for j in (_LEFT, _RIGHT)]
+        sim_error = None
+        if not np.isfinite(pos).all():
+            sim_error = "physics diverged (non-finite state)"
+        elif velocity > self.config.trial.max_object_speed:
+            sim_error = f"object shot away at {velocity:.1f} m/s"
+        measured = Measurement(
+            lift=float(pos[2] - start_pos[2]),
+            max_lift=float(self.max_z - start_pos[2]),
+            rotation=quat_geodesic_angle(_quat_xyzw_to_wxyz(start_orn), _quat_xyzw_to_wxyz(orn)),
+            opening=float(opening),
+            touched=self.touched,
+            held_left=held[0],
+            held_right=held[1],
+        )
+        return judge(measured, sim_error, self.perturbation, self.config.trial)

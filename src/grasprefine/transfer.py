@@ -1,0 +1,73 @@
+"""``grasprefine transfer RUN_DIR``: re-run a run's refined grasps and failed starts in PyBullet.
+
+For every refinement, the failed start grasp and the refined grasp are each executed with the run's N
+trials (the same seeded perturbations as in MuJoCo, the same :class:`WorldGrasp` from the same image) in
+the PyBullet backend. Agreement is reported as: refined grasps that still succeed in all trials, and failed
+starts that still fail. Rows go to the run's ``transfer`` table and into the report.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from grasprefine.pipeline.config import config_from_dict
+from grasprefine.sim import GraspSimulator, Perturbation
+from grasprefine.sim.pybullet_backend import PyBulletGraspSimulator
+from grasprefine.store import ResultStore
+from grasprefine.types import GraspRect
+
+
+def run_transfer(run_dir: Path) -> list[dict[str, Any]]:
+    """Check every refinement of the run in ``run_dir`` in PyBullet; rows are stored and returned."""
+    store = ResultStore(run_dir / "results.sqlite")
+    try:
+        config = config_from_dict(json.loads(store.meta("config") or "{}"))
+        rows = []
+        for name in sorted({r["object"] for r in store.rows("refinements")}):
+            sim = GraspSimulator(name, config.sim)
+            other = PyBulletGraspSimulator(sim.object, config.sim)
+            for refinement in (r for r in store.rows("refinements") if r["object"] == name):
+                for grasp, prefix, mujoco_success in (
+                    ("start", "start", False),
+                    ("best", "best", bool(refinement["verified_success"])),
+                ):
+                    rect = GraspRect(*(refinement[f"{prefix}_{k}"] for k in ("x", "y", "theta", "w")))
+                    world = sim.to_world(rect)
+                    results = [
+                        other.run_trial(world, Perturbation.draw(config.sim.trial, config.seed, i))
+                        for i in range(config.trials)
+                    ]
+                    rows.append(
+                        {
+                            "object": name,
+                            "refiner": refinement["refiner"],
+                            "grasp": grasp,
+                            "engine": "pybullet",
+                            "mujoco_success": int(mujoco_success),
+                            "successes": sum(r.success for r in results),
+                            "trials": len(results),
+                            "success": int(all(r.success for r in results)),
+                            "outcomes": json.dumps([str(r.outcome) for r in results]),
+                        }
+                    )
+        with store.db:
+            store.db.executemany(
+                "INSERT OR REPLACE INTO transfer VALUES (:object, :refiner, :grasp, :engine, :mujoco_success, "
+                ":successes, :trials, :success, :outcomes)",
+                rows,
+            )
+        return rows
+    finally:
+        store.close()
+
+
+def agreement(rows: list[dict[str, Any]]) -> dict[str, tuple[int, int]]:
+    """(agreeing, total) for refined grasps verified in MuJoCo and for failed starts."""
+    refined = [r for r in rows if r["grasp"] == "best" and r["mujoco_success"]]
+    starts = [r for r in rows if r["grasp"] == "start"]
+    return {
+        "refined_still_succeed": (sum(r["success"] for r in refined), len(refined)),
+        "failed_starts_still_fail": (sum(not r["success"] for r in starts), len(starts)),
+    }
