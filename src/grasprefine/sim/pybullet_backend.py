@@ -10,8 +10,13 @@ object's friction only.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import math
+import os
+import sys
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +31,22 @@ TIMESTEP = 1.0 / 240.0
 """PyBullet's default step, seconds (2 ms makes it ≈ 2× slower again without changing the labels much)."""
 
 _X, _Y, _Z, _YAW, _LEFT, _RIGHT = range(6)
+
+
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Silence C-level writes to standard output (file descriptor 1) for the duration."""
+    libc = ctypes.CDLL(None)
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with Path(os.devnull).open("w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            yield
+            libc.fflush(None)  # C's buffered output goes to /dev/null too
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def _quat_xyzw_to_wxyz(q: tuple[float, float, float, float]) -> np.ndarray:
@@ -57,7 +78,8 @@ class PyBulletGraspSimulator:
         import pybullet
         from pybullet_utils import bullet_client
 
-        client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        with _quiet_stdout():  # PyBullet prints its argv on every connection
+            client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
         try:
             return _Trial(client, pybullet, self, world, perturbation).run()
         finally:
