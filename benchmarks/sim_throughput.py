@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grasprefine.sim import GraspSimulator
+from grasprefine.sim import GraspSimulator, SimConfig
 from grasprefine.sim._mujoco import mujoco
 from grasprefine.types import GraspRect, GraspRefineError
 
@@ -76,11 +76,11 @@ def _record(sim: GraspSimulator, grasps: list, trials: int) -> Workload:
     return Workload(sim, grasps, starts, controls)
 
 
-def _load(specs: list[str], trials: int) -> list[Workload]:
+def _load(specs: list[str], trials: int, robot: str) -> list[Workload]:
     workloads = []
     for spec in specs:
         try:
-            sim = GraspSimulator(spec)
+            sim = GraspSimulator(spec, SimConfig(robot=robot))
         except GraspRefineError:
             continue
         if sim.exceeds_gripper:
@@ -119,9 +119,9 @@ def _time_bound(workloads: list[Workload]) -> tuple[int, int, float, float]:
     return count, steps, start, start + elapsed * steps / recorded
 
 
-def _worker(specs: list[str], trials: int, repeats: int, barrier, queue) -> None:
+def _worker(specs: list[str], trials: int, repeats: int, robot: str, barrier, queue) -> None:
     """Load, then time each phase in step with the other workers (the barrier keeps phases from overlapping)."""
-    workloads = _load(specs, trials)
+    workloads = _load(specs, trials, robot)
     runs = []
     for _ in range(repeats):
         barrier.wait()
@@ -131,12 +131,14 @@ def _worker(specs: list[str], trials: int, repeats: int, barrier, queue) -> None
     queue.put(runs)
 
 
-def _run_parallel(specs: list[str], workers: int, trials: int, repeats: int) -> list[list[tuple[tuple, tuple]]]:
+def _run_parallel(
+    specs: list[str], workers: int, trials: int, repeats: int, robot: str
+) -> list[list[tuple[tuple, tuple]]]:
     """Per-worker timings of ``workers`` processes sharing ``specs`` round-robin."""
     context = mp.get_context("fork")
     barrier, queue = context.Barrier(workers), context.Queue()
     shards = [specs[i::workers] for i in range(workers)]
-    processes = [context.Process(target=_worker, args=(s, trials, repeats, barrier, queue)) for s in shards]
+    processes = [context.Process(target=_worker, args=(s, trials, repeats, robot, barrier, queue)) for s in shards]
     for process in processes:
         process.start()
     results = [queue.get() for _ in processes]
@@ -166,20 +168,21 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=3, help="trials per grasp (default 3)")
     parser.add_argument("--workers", type=int, default=os.cpu_count(), help="processes for the all-cores run")
     parser.add_argument("--repeats", type=int, default=3, help="timed repetitions (medians reported)")
+    parser.add_argument("--robot", choices=("floating", "ur5"), default="floating", help="what holds the gripper")
     args = parser.parse_args()
     specs = [f"urdfs:{i}" for i in range(args.objects)]
 
     results = {}
-    (one,) = _run_parallel(specs, 1, args.trials, args.repeats)
+    (one,) = _run_parallel(specs, 1, args.trials, args.repeats, args.robot)
     results["1 core"] = [(_rates([r[0]]), _rates([r[1]])) for r in one]
-    many = _run_parallel(specs, args.workers, args.trials, args.repeats)
+    many = _run_parallel(specs, args.workers, args.trials, args.repeats, args.robot)
     results[f"{args.workers} processes"] = [
         (_rates([m[r][0] for m in many]), _rates([m[r][1] for m in many])) for r in range(args.repeats)
     ]
     trials_total = sum(r[0][0] for r in one[:1])
     print(
         f"machine: {platform.machine()}, {os.cpu_count()} cores, {_cpu_name()}; "
-        f"mujoco {mujoco.__version__}; {trials_total} trials per run, {args.repeats} runs"
+        f"mujoco {mujoco.__version__}; robot {args.robot}; {trials_total} trials per run, {args.repeats} runs"
     )
     print()
     print("| run | trials/s | bound trials/s (rollout) | steps/s | bound steps/s | trials/s ÷ bound |")

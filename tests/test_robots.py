@@ -78,3 +78,47 @@ def test_export_in_world_and_robot_frames(tmp_path):
     json.dumps(robot)  # plain JSON
     with pytest.raises(ValueError, match="frame"):
         export_grasps(tmp_path, "camera")
+
+
+@pytest.fixture(scope="module")
+def ur5_cube():
+    from grasprefine.sim import GraspSimulator, SimConfig
+
+    return GraspSimulator("box:0.04x0.04x0.04", SimConfig(robot="ur5"))
+
+
+def test_mujoco_arm_is_the_dh_arm(ur5_cube):
+    from grasprefine.sim._mujoco import mujoco
+
+    data = mujoco.MjData(ur5_cube.model)
+    joints = np.array([0.3, -1.2, 1.1, -1.4, -1.5, 0.4])
+    data.qpos[ur5_cube.ids.pose_qpos] = joints
+    mujoco.mj_forward(ur5_cube.model, data)
+    hand = mujoco.mj_name2id(ur5_cube.model, mujoco.mjtObj.mjOBJ_BODY, "gripper")
+    mount = ur5_cube.config.ur5
+    expected = mount.base_pose() @ forward_kinematics(joints) @ np.array([0, 0, mount.tcp_offset, 1.0])
+    assert np.linalg.norm(data.xpos[hand] - expected[:3]) < 1e-6
+
+
+def test_centred_cube_grasp_succeeds_with_the_ur5_as_with_the_floating_gripper(ur5_cube, cube_sim):
+    from helpers import rect_at
+
+    rect = rect_at(ur5_cube, 0.0, 0.0, 0.0, 0.07)
+    arm = ur5_cube.evaluate(rect, trials=3, seed=0)
+    floating = cube_sim.evaluate(rect_at(cube_sim, 0.0, 0.0, 0.0, 0.07), trials=3, seed=0)
+    assert arm.success and floating.success
+    assert all(t.rotation_deg < 5.0 and t.score > 0.97 and t.sim_error is None for t in arm.trials)
+    miss = ur5_cube.evaluate(rect_at(ur5_cube, 0.10, 0.0, 0.0, 0.07), trials=1, seed=0)
+    assert miss.trials[0].score == -1.0 and not miss.trials[0].touched
+
+
+def test_out_of_reach_grasp_is_reported_unreachable():
+    from grasprefine.sim import CameraConfig, GraspSimulator, SimConfig
+    from grasprefine.types import GraspRect
+
+    # A camera 1.2 m up sees the table's far corner, about 1.1 m from the arm's base.
+    sim = GraspSimulator("box:0.04x0.04x0.04", SimConfig(robot="ur5", camera=CameraConfig(height_m=1.2)))
+    result = sim.evaluate(GraspRect(5, 5, 0, 40), trials=2, seed=0)
+    for trial in result.trials:
+        assert trial.sim_error is not None and trial.sim_error.startswith("unreachable")
+        assert not trial.success and trial.score == -1.0

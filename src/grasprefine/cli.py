@@ -32,6 +32,7 @@ BackendOpt = Annotated[
     str,
     typer.Option("--camera-backend", help="Overhead rendering: auto, gl (MUJOCO_GL) or raycast (GL-free)."),
 ]
+RobotOpt = Annotated[str, typer.Option("--robot", help="floating (gripper on servos) or ur5 (gripper on a UR5 arm).")]
 
 
 def _fail(error: Exception) -> None:
@@ -39,11 +40,11 @@ def _fail(error: Exception) -> None:
     raise typer.Exit(code=2)
 
 
-def _simulator(spec: str, backend: str):
+def _simulator(spec: str, backend: str, robot: str = "floating"):
     from grasprefine.sim import CameraConfig, GraspSimulator, SimConfig
 
     try:
-        return GraspSimulator(spec, SimConfig(camera=CameraConfig(backend=backend)))
+        return GraspSimulator(spec, SimConfig(camera=CameraConfig(backend=backend), robot=robot))
     except (GraspRefineError, ValueError) as error:
         _fail(error)
 
@@ -78,11 +79,12 @@ def grasp(
     video: Annotated[Path | None, typer.Option(help="Write a side-view clip of trial 0 (e.g. grasp.mp4).")] = None,
     force: Annotated[bool, typer.Option(help="Try even if the object exceeds the gripper opening.")] = False,
     camera_backend: BackendOpt = "auto",
+    robot: RobotOpt = "floating",
 ) -> None:
     """Run seeded grasp trials of one rectangle on OBJECT and report outcomes and scores."""
     from grasprefine.sim import ObjectExcludedError
 
-    sim = _simulator(obj, camera_backend)
+    sim = _simulator(obj, camera_backend, robot)
     try:
         grasp_rect = GraspRect(*rect)
         result = sim.evaluate(grasp_rect, trials=trials, seed=seed, force=force)
@@ -345,15 +347,20 @@ def robustness(
 
 
 @app.command()
-def transfer(run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="Folder of a run.")]) -> None:
-    """Re-run every refined grasp and failed start of a run in PyBullet; report the agreement."""
+def transfer(
+    run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="Folder of a run.")],
+    to: Annotated[
+        str, typer.Option("--to", help="pybullet (second engine) or ur5 (MuJoCo, gripper on a UR5).")
+    ] = "pybullet",
+) -> None:
+    """Re-run every refined grasp and failed start of a run in another model; report the agreement."""
     from grasprefine.report import write_report
     from grasprefine.transfer import agreement, run_transfer
 
     if not (run_dir / "results.sqlite").is_file():
         _fail(ValueError(f"{run_dir} holds no results.sqlite: not a run folder"))
     try:
-        rows = run_transfer(run_dir)
+        rows = run_transfer(run_dir, to)
     except (GraspRefineError, ValueError) as error:
         _fail(error)
     for key, (agree, total) in agreement(rows).items():

@@ -1,13 +1,15 @@
-"""``grasprefine transfer RUN_DIR``: re-run a run's refined grasps and failed starts in PyBullet.
+"""``grasprefine transfer RUN_DIR [--to pybullet|ur5]``: re-run a run's refined grasps and failed starts in
+another model: the PyBullet engine, or MuJoCo with the gripper on a UR5 arm.
 
 For every refinement, the failed start grasp and the refined grasp are each executed with the run's N
-trials (the same seeded perturbations as in MuJoCo, the same :class:`WorldGrasp` from the same image) in
-the PyBullet backend. Agreement is reported as: refined grasps that still succeed in all trials, and failed
-starts that still fail. Rows go to the run's ``transfer`` table and into the report.
+trials (the same seeded perturbations, the same :class:`WorldGrasp` from the same image) in the other model.
+Agreement is reported as: refined grasps that still succeed in all trials, and failed starts that still
+fail. Rows go to the run's ``transfer`` table and into the report.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any
@@ -18,16 +20,23 @@ from grasprefine.sim.pybullet_backend import PyBulletGraspSimulator
 from grasprefine.store import ResultStore
 from grasprefine.types import GraspRect
 
+TARGETS = ("pybullet", "ur5")
 
-def run_transfer(run_dir: Path) -> list[dict[str, Any]]:
-    """Check every refinement of the run in ``run_dir`` in PyBullet; rows are stored and returned."""
+
+def run_transfer(run_dir: Path, target: str = "pybullet") -> list[dict[str, Any]]:
+    """Check every refinement of the run in ``run_dir`` in ``target``; rows are stored and returned."""
+    if target not in TARGETS:
+        raise ValueError(f"transfer target must be one of {', '.join(TARGETS)}, got {target!r}")
     store = ResultStore(run_dir / "results.sqlite")
     try:
         config = config_from_dict(json.loads(store.meta("config") or "{}"))
         rows = []
         for name in sorted({r["object"] for r in store.rows("refinements")}):
             sim = GraspSimulator(name, config.sim)
-            other = PyBulletGraspSimulator(sim.object, config.sim)
+            if target == "pybullet":
+                run_other = PyBulletGraspSimulator(sim.object, config.sim).run_trial
+            else:
+                run_other = GraspSimulator(sim.object, dataclasses.replace(config.sim, robot="ur5")).run_perturbed
             for refinement in (r for r in store.rows("refinements") if r["object"] == name):
                 for grasp, prefix, mujoco_success in (
                     ("start", "start", False),
@@ -36,7 +45,7 @@ def run_transfer(run_dir: Path) -> list[dict[str, Any]]:
                     rect = GraspRect(*(refinement[f"{prefix}_{k}"] for k in ("x", "y", "theta", "w")))
                     world = sim.to_world(rect)
                     results = [
-                        other.run_trial(world, Perturbation.draw(config.sim.trial, config.seed, i))
+                        run_other(world, Perturbation.draw(config.sim.trial, config.seed, i))
                         for i in range(config.trials)
                     ]
                     rows.append(
@@ -44,7 +53,7 @@ def run_transfer(run_dir: Path) -> list[dict[str, Any]]:
                             "object": name,
                             "refiner": refinement["refiner"],
                             "grasp": grasp,
-                            "engine": "pybullet",
+                            "engine": target,
                             "mujoco_success": int(mujoco_success),
                             "successes": sum(r.success for r in results),
                             "trials": len(results),

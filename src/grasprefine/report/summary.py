@@ -173,21 +173,22 @@ class RunSummary:
         return Table(["grasp", "object", "successes", "success probability", "95 % CI"], rows)
 
     def transfer_table(self) -> Table:
-        """Agreement of the second physics engine with MuJoCo, per refiner."""
+        """Agreement of another model (PyBullet, the UR5) with the floating gripper in MuJoCo, per refiner."""
         rows = []
-        for refiner in sorted({r["refiner"] for r in self.transfer}):
-            mine = [r for r in self.transfer if r["refiner"] == refiner]
+        for refiner, engine in sorted({(r["refiner"], r["engine"]) for r in self.transfer}):
+            mine = [r for r in self.transfer if r["refiner"] == refiner and r["engine"] == engine]
             refined = [r for r in mine if r["grasp"] == "best" and r["mujoco_success"]]
             starts = [r for r in mine if r["grasp"] == "start"]
             rows.append(
                 [
                     refiner,
-                    mine[0]["engine"],
+                    engine,
                     f"{sum(r['success'] for r in refined)}/{len(refined)}",
                     f"{sum(not r['success'] for r in starts)}/{len(starts)}",
                 ]
             )
-        return Table(["refiner", "engine", "refined grasps still succeeding", "failed starts still failing"], rows)
+        headers = ["refiner", "checked in", "refined grasps still succeeding", "failed starts still failing"]
+        return Table(headers, rows)
 
     def error_table(self) -> Table:
         """Every object that failed, with its reason."""

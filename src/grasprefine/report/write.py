@@ -76,7 +76,7 @@ def _sections(summary: RunSummary) -> list[tuple[str, str, object]]:
             summary.robustness_table(),
         ),
         (
-            "Transfer to a second physics engine",
+            "Transfer to other models",
             "" if summary.transfer else "Not checked (run `grasprefine transfer RUN_DIR`).",
             summary.transfer_table(),
         ),

@@ -12,6 +12,8 @@ import hashlib
 import json
 from dataclasses import asdict, dataclass, field
 
+from grasprefine.robots.ur5 import Ur5Mount
+
 
 @dataclass(frozen=True)
 class PhysicsConfig:
@@ -196,13 +198,25 @@ class RobustnessConfig:
 
 @dataclass(frozen=True)
 class SimConfig:
-    """All simulator settings in one place."""
+    """All simulator settings in one place.
+
+    Attributes:
+        robot: ``floating`` (the gripper on x/y/z/yaw servos, fast) or ``ur5`` (the gripper at a UR5's
+            flange, moved by inverse kinematics).
+        ur5: where the UR5 stands and how the gripper hangs from it (``robot = "ur5"`` only).
+    """
 
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     gripper: GripperConfig = field(default_factory=GripperConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     scene: SceneConfig = field(default_factory=SceneConfig)
     trial: TrialConfig = field(default_factory=TrialConfig)
+    robot: str = "floating"
+    ur5: Ur5Mount = field(default_factory=Ur5Mount)
+
+    def __post_init__(self) -> None:
+        if self.robot not in ("floating", "ur5"):
+            raise ValueError(f"robot must be 'floating' or 'ur5', got {self.robot!r}")
 
     def to_dict(self) -> dict:
         """Plain nested dictionary of every setting."""

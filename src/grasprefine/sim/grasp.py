@@ -16,6 +16,7 @@ import numpy as np
 from grasprefine.geometry import quat_geodesic_angle
 from grasprefine.sim._mujoco import mujoco
 from grasprefine.sim.config import RobustnessConfig, SimConfig, TrialConfig
+from grasprefine.sim.drivers import FloatingDriver, PoseDriver, Ur5Driver
 from grasprefine.sim.scene import SceneIds
 from grasprefine.types import Outcome, TrialResult, WorldGrasp
 
@@ -78,6 +79,11 @@ class Perturbation:
 StepObserver = Callable[[mujoco.MjData], None]
 
 
+def driver_for(config: SimConfig) -> PoseDriver:
+    """The pose driver of the configured robot."""
+    return Ur5Driver(config.ur5) if config.robot == "ur5" else FloatingDriver()
+
+
 class TrialRunner:
     """Runs grasp trials on one compiled scene, from its settled state.
 
@@ -111,7 +117,7 @@ class TrialRunner:
         self._roles = roles
         self._object_z = int(ids.object_qpos.start) + 2
         self._finger_v = [int(v) for v in ids.finger_qvel]
-        self._z_actuator = int(ids.actuators[2])
+        self._driver = driver_for(config)
         self._dt = model.opt.timestep
 
     @property
@@ -121,20 +127,29 @@ class TrialRunner:
 
     def run(self, grasp: WorldGrasp, perturbation: Perturbation, observer: StepObserver | None = None) -> TrialResult:
         """Execute one trial of ``grasp`` under ``perturbation``; ``observer`` is called after every step."""
-        self._reset(grasp, perturbation)
+        unreachable = self._reset(grasp, perturbation)
         try:
-            touched = self._descend(grasp, observer)
+            if unreachable is not None:
+                return self._unreachable(unreachable, perturbation)
+            touched = self._descend(observer)
             touched |= self._close(grasp, observer)
-            max_lift, touched_late = self._lift_and_hold(grasp, observer)
+            max_lift, touched_late = self._lift_and_hold(observer)
             return self._measure(touched or touched_late, max_lift, perturbation, self.config.trial)
         finally:
             self.model.geom_friction[self._friction_geoms, 0] = self._base_friction
             self.model.body_mass[self.ids.object_body] = self._base_mass
             self.model.body_inertia[self.ids.object_body] = self._base_inertia
 
+    def _unreachable(self, reason: str, perturbation: Perturbation) -> TrialResult:
+        """A trial the robot cannot execute: reported as such (``sim_error``), never a success, score −1."""
+        measured = Measurement(0.0, 0.0, 0.0, 0.0, touched=False, held_left=False, held_right=False)
+        return judge(measured, reason, perturbation, self.config.trial)
+
     # -- phases -------------------------------------------------------------------------------------------
 
-    def _reset(self, grasp: WorldGrasp, perturbation: Perturbation) -> None:
+    def _reset(self, grasp: WorldGrasp, perturbation: Perturbation) -> str | None:
+        """Restore the resting state, apply the perturbation, place the gripper at the approach pose and plan
+        the descent and the lift; the reason the robot cannot reach them, if it cannot."""
         model, data, ids = self.model, self.data, self.ids
         mujoco.mj_setState(model, data, self._settled, STATE_SPEC)
         model.geom_friction[self._friction_geoms, 0] = self._base_friction * perturbation.friction_scale
@@ -144,14 +159,29 @@ class TrialRunner:
         x = grasp.position[0] + perturbation.dx
         y = grasp.position[1] + perturbation.dy
         yaw = grasp.yaw + math.radians(perturbation.dyaw_deg)
-        pose = np.array([x, y, grasp.approach_height, yaw])
-        data.qpos[ids.gripper_qpos] = pose
+        approach = np.array([x, y, grasp.approach_height, yaw])
+        at_grasp = np.array([x, y, grasp.position[2], yaw])
+        lifted = np.array([x, y, grasp.position[2] + self.config.trial.lift_height, yaw])
+        start = self._driver.joints(approach)
+        if start is None:
+            return f"unreachable by the {self.config.robot} robot: approach pose {np.round(approach, 3).tolist()}"
+        trial, dt = self.config.trial, self._dt
+        descent_steps = max(1, math.ceil(abs(grasp.approach_height - grasp.position[2]) / (trial.descend_speed * dt)))
+        lift_steps = max(1, math.ceil(trial.lift_height / (trial.lift_speed * dt)))
+        self._descent = self._driver.path(approach, at_grasp, descent_steps, start)
+        self._lift = (
+            None if self._descent is None else self._driver.path(at_grasp, lifted, lift_steps, self._descent[-1])
+        )
+        if self._descent is None or self._lift is None:
+            return f"unreachable by the {self.config.robot} robot: grasp or lift pose {np.round(at_grasp, 3).tolist()}"
+        data.qpos[ids.pose_qpos] = start
         data.qpos[ids.finger_qpos] = grasp.opening / 2.0
-        data.qvel[ids.gripper_qvel] = 0.0
+        data.qvel[ids.pose_qvel] = 0.0
         data.qvel[ids.finger_qvel] = 0.0
-        data.ctrl[ids.actuators[:4]] = pose
-        data.ctrl[ids.actuators[4]] = grasp.opening
+        data.ctrl[ids.pose_actuators] = start
+        data.ctrl[ids.opening_actuator] = grasp.opening
         self._warnings_before = int(data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+        return None
 
     def _move_object(self, perturbation: Perturbation) -> None:
         """Shift and turn the resting object (a flat move keeps it resting) and record its start pose."""
@@ -178,30 +208,29 @@ class TrialRunner:
                 touched = self._touching()
         return touched
 
-    def _ramp_z(self, start: float, end: float, speed: float, observer: StepObserver | None) -> tuple[bool, float]:
-        """Move the z servo's target from ``start`` to ``end`` at ``speed``; returns (touched, max object z)."""
+    def _follow(self, path: np.ndarray, observer: StepObserver | None) -> tuple[bool, float]:
+        """Step once per row of ``path``, the pose servos' targets; returns (touched, max object z)."""
         model, data = self.model, self.data
-        steps = max(1, math.ceil(abs(end - start) / (speed * self._dt)))
-        ctrl, z_index, roles = data.ctrl, self._z_actuator, self._roles
+        ctrl, servos, roles, object_z = data.ctrl, self.ids.pose_actuators, self._roles, self._object_z
         touched, max_z = False, -math.inf
-        for k in range(1, steps + 1):
-            ctrl[z_index] = start + (end - start) * k / steps
+        for k, targets in enumerate(path, start=1):
+            ctrl[servos] = targets
             mujoco.mj_step(model, data)
             if observer is not None:
                 observer(data)
-            max_z = max(max_z, data.qpos[self._object_z])
+            max_z = max(max_z, data.qpos[object_z])
             if not touched and k % TOUCH_CHECK_PERIOD == 0:
                 touched = _touching(data, roles)
         return touched, max_z
 
-    def _descend(self, grasp: WorldGrasp, observer: StepObserver | None) -> bool:
-        touched, _ = self._ramp_z(grasp.approach_height, grasp.position[2], self.config.trial.descend_speed, observer)
+    def _descend(self, observer: StepObserver | None) -> bool:
+        touched, _ = self._follow(self._descent, observer)
         return self._steps(round(0.05 / self._dt), observer) or touched
 
     def _close(self, grasp: WorldGrasp, observer: StepObserver | None) -> bool:
         """Command the opening to zero until the fingers stop (on the object or fully closed)."""
         model, data = self.model, self.data
-        data.ctrl[self.ids.actuators[4]] = 0.0
+        data.ctrl[self.ids.opening_actuator] = 0.0
         timeout = grasp.opening / self.config.gripper.closing_speed + self.config.trial.close_timeout_margin
         max_steps = math.ceil(timeout / self._dt)
         min_steps = round(0.04 / self._dt)
@@ -219,11 +248,9 @@ class TrialRunner:
                 break
         return self._steps(round(0.05 / self._dt), observer) or touched
 
-    def _lift_and_hold(self, grasp: WorldGrasp, observer: StepObserver | None) -> tuple[float, bool]:
-        trial = self.config.trial
-        z = grasp.position[2]
-        touched, max_z = self._ramp_z(z, z + trial.lift_height, trial.lift_speed, observer)
-        hold_steps = round(trial.hold_time / self._dt)
+    def _lift_and_hold(self, observer: StepObserver | None) -> tuple[float, bool]:
+        touched, max_z = self._follow(self._lift, observer)
+        hold_steps = round(self.config.trial.hold_time / self._dt)
         for k in range(hold_steps):
             mujoco.mj_step(self.model, self.data)
             if observer is not None:

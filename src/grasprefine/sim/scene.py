@@ -17,14 +17,33 @@ from dataclasses import dataclass
 import numpy as np
 
 from grasprefine.objects.model import ObjectModel
+from grasprefine.robots.ur5 import ALPHA, A, D, matrix_to_quaternion
 from grasprefine.sim._mujoco import mujoco
 from grasprefine.sim.config import SimConfig
 
+SIDE_CAMERA = (0.6, 0.12, 0.25)
+"""Position of the video camera, metres."""
+SIDE_TARGET = np.array([0.0, 0.0, 0.1])
+ARM_AND_HAND = 3
+"""Collision bits of the table and object: they collide with the gripper (bit 1) and with arm links (bit 2),
+which collide with nothing else."""
 GRIPPER_GROUP = 3
 """Geom group of the gripper, hidden from the overhead camera."""
 PARK_HEIGHT = 0.45
 """Fingertip height of the idle gripper during settling and imaging, metres (hidden from the camera)."""
 TABLE_RGBA = (0.45, 0.43, 0.4, 1.0)
+
+UR5_A, UR5_D, UR5_ALPHA = A, D, ALPHA
+UR5_MASSES = (3.7, 8.393, 2.275, 1.219, 1.219, 0.1879)
+"""Link masses of the UR5, kilograms (from its published description)."""
+UR5_RADII = (0.06, 0.055, 0.045, 0.04, 0.04, 0.035)
+"""Capsule radii of the simplified links, metres."""
+UR5_TORQUE = (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)
+"""Joint torque limits, N·m (UR5 data sheet: 150 N·m for the three large joints, 28 for the wrists)."""
+UR5_GAIN = 2000.0
+"""Stiffness of the joint servos, N·m/rad."""
+UR5_JOINT_INERTIA = (1.0, 1.5, 0.4, 0.1, 0.1, 0.1)
+"""Rough inertia seen by each joint, kg·m², for critically damped servos."""
 
 _INTEGRATORS = {
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
@@ -49,13 +68,14 @@ class SceneIds:
         object_qpos: slice of the object's free joint in qpos (3 position + 4 quaternion).
         object_qvel: slice of the object's free joint in qvel (3 linear + 3 angular).
         object_geoms: ids of the object's collision geoms.
-        gripper_geoms: ids of every gripper geom.
+        gripper_geoms: ids of every geom of the robot (gripper, and the arm's links with the UR5).
         pad_geoms: ids of the left and right pads.
-        gripper_qpos: qpos addresses of the x, y, z and yaw joints.
-        gripper_qvel: qvel addresses of the x, y, z and yaw joints.
+        pose_qpos: qpos addresses of the joints that place the gripper: x, y, z, yaw (floating) or the UR5's six.
+        pose_qvel: qvel addresses of the same joints.
         finger_qpos: qpos addresses of the left and right finger joints.
         finger_qvel: qvel addresses of the left and right finger joints.
-        actuators: actuator ids of x, y, z, yaw and the opening.
+        pose_actuators: the servos of the pose joints (the first actuators, in joint order).
+        opening_actuator: the opening servo (the last actuator).
         overhead_camera: the overhead camera id.
         side_camera: the side-view camera id (videos).
     """
@@ -66,11 +86,12 @@ class SceneIds:
     object_geoms: np.ndarray
     gripper_geoms: np.ndarray
     pad_geoms: tuple[int, int]
-    gripper_qpos: np.ndarray
-    gripper_qvel: np.ndarray
+    pose_qpos: np.ndarray
+    pose_qvel: np.ndarray
     finger_qpos: np.ndarray
     finger_qvel: np.ndarray
-    actuators: np.ndarray
+    pose_actuators: slice
+    opening_actuator: int
     overhead_camera: int
     side_camera: int
 
@@ -83,12 +104,12 @@ def build_model(obj: ObjectModel, config: SimConfig) -> tuple[mujoco.MjModel, Sc
     _add_table_and_lights(spec, config)
     _add_cameras(spec, config)
     _add_object(spec, obj, config)
-    _add_gripper(spec, config)
+    (_add_ur5_gripper if config.robot == "ur5" else _add_floating_gripper)(spec, config)
     try:
         model = spec.compile()
     except ValueError as exc:
         raise ValueError(f"MuJoCo could not compile the scene of {obj.name!r}: {exc}") from exc
-    return model, _resolve_ids(model)
+    return model, _resolve_ids(model, config.robot)
 
 
 def _set_options(spec: mujoco.MjSpec, config: SimConfig) -> None:
@@ -123,6 +144,7 @@ def _add_table_and_lights(spec: mujoco.MjSpec, config: SimConfig) -> None:
     )
     _contact(table, config, config.physics.friction)
     table.condim = 3
+    table.conaffinity = ARM_AND_HAND
     spec.worldbody.add_light(
         name="overhead",
         pos=[0.3, -0.3, 1.2],
@@ -136,11 +158,20 @@ def _add_table_and_lights(spec: mujoco.MjSpec, config: SimConfig) -> None:
 def _add_cameras(spec: mujoco.MjSpec, config: SimConfig) -> None:
     camera = config.camera
     spec.worldbody.add_camera(name="overhead", pos=[0.0, 0.0, camera.height_m], quat=[1, 0, 0, 0], fovy=camera.fovy_deg)
-    # Side view for videos: 0.55 m out along -y, looking at the grasp area 0.1 m above the table.
-    pitch = np.arctan2(0.55, 0.12)
+    # Side view for videos: 0.6 m out along +x (clear of the UR5, which stands on −y), looking at the grasp
+    # area 0.1 m above the table.
     spec.worldbody.add_camera(
-        name="side", pos=[0.0, -0.55, 0.22], quat=[np.cos(pitch / 2), np.sin(pitch / 2), 0, 0], fovy=45.0
+        name="side", pos=list(SIDE_CAMERA), quat=_look_at(np.array(SIDE_CAMERA), SIDE_TARGET), fovy=45.0
     )
+
+
+def _look_at(position: np.ndarray, target: np.ndarray) -> list[float]:
+    """Quaternion (w, x, y, z) of a MuJoCo camera at ``position`` looking at ``target`` with world z up."""
+    backward = (position - target) / np.linalg.norm(position - target)  # the camera looks along its −z
+    right = np.cross([0.0, 0.0, 1.0], backward)
+    right /= np.linalg.norm(right)
+    up = np.cross(backward, right)
+    return matrix_to_quaternion(np.column_stack([right, up, backward])).tolist()
 
 
 def _add_object(spec: mujoco.MjSpec, obj: ObjectModel, config: SimConfig) -> None:
@@ -172,16 +203,86 @@ def _add_object(spec: mujoco.MjSpec, obj: ObjectModel, config: SimConfig) -> Non
             rgba=list(obj.rgba),
         )
         _contact(geom, config, config.physics.friction)
+        geom.conaffinity = ARM_AND_HAND
 
 
-def _add_gripper(spec: mujoco.MjSpec, config: SimConfig) -> None:
-    g = config.gripper
-    pad_t, pad_w, pad_h = g.pad_size
-    half_open = g.max_opening / 2.0
+def _add_floating_gripper(spec: mujoco.MjSpec, config: SimConfig) -> None:
+    """The gripper on x, y, z slides and a yaw hinge with position servos."""
     palm = spec.worldbody.add_body(name="gripper", pos=[0, 0, 0], gravcomp=1.0)
     for axis_name, axis in (("x", [1, 0, 0]), ("y", [0, 1, 0]), ("z", [0, 0, 1])):
         palm.add_joint(name=f"gripper_{axis_name}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis)
     palm.add_joint(name="gripper_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1], armature=0.01)
+    _add_hand(spec, palm, config)
+    g = config.gripper
+    moving_mass = g.palm_mass + 2 * g.finger_mass
+    kv = 2.0 * np.sqrt(g.position_gain * moving_mass)  # critically damped
+    for axis in "xyz":
+        _position_actuator(
+            spec, f"servo_{axis}", mujoco.mjtTrn.mjTRN_JOINT, f"gripper_{axis}", g.position_gain, kv, g.palm_force_limit
+        )
+    yaw_kv = 2.0 * np.sqrt(g.yaw_gain * 0.012)
+    _position_actuator(spec, "servo_yaw", mujoco.mjtTrn.mjTRN_JOINT, "gripper_yaw", g.yaw_gain, yaw_kv, 20.0)
+    _add_opening_actuator(spec, config)
+
+
+def _add_ur5_gripper(spec: mujoco.MjSpec, config: SimConfig) -> None:
+    """A UR5 built from its DH table (capsule links, position-servoed joints), the gripper at its flange.
+
+    Body i carries joint i about its z axis; body i+1 sits at ``Tz(d_i) Tx(a_i) Rx(α_i)`` in body i, so the
+    flange is exactly the DH forward kinematics. Links collide with the table and the object, not with each
+    other or the gripper. Gravity is compensated, as by the arm's own controller.
+    """
+    mount = config.ur5
+    parent = spec.worldbody.add_body(
+        name="ur5_base",
+        pos=list(mount.base_position),
+        quat=[np.cos(mount.base_yaw / 2), 0, 0, np.sin(mount.base_yaw / 2)],
+    )
+    parent.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[0.06, 0.02],
+        pos=[0, 0, 0.02],
+        group=GRIPPER_GROUP,
+        contype=2,
+        conaffinity=0,
+        rgba=[0.4, 0.45, 0.5, 1],
+    )
+    for i in range(6):
+        body = parent.add_body(name=f"ur5_link{i + 1}", gravcomp=1.0)
+        if i > 0:
+            body.pos = [UR5_A[i - 1], 0.0, UR5_D[i - 1]]
+            body.quat = [np.cos(UR5_ALPHA[i - 1] / 2), np.sin(UR5_ALPHA[i - 1] / 2), 0, 0]
+        body.add_joint(
+            name=f"ur5_joint{i + 1}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1], armature=0.1, damping=5.0
+        )
+        body.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+            fromto=[0, 0, 0, UR5_A[i], 0, UR5_D[i]],
+            size=[UR5_RADII[i], 0, 0],
+            mass=UR5_MASSES[i],
+            group=GRIPPER_GROUP,
+            contype=2,
+            conaffinity=0,
+            rgba=[0.55, 0.6, 0.65, 1],
+        )
+        parent = body
+    hand = parent.add_body(
+        name="gripper", pos=[UR5_A[5], 0.0, UR5_D[5] + mount.tcp_offset], quat=[0, 1, 0, 0], gravcomp=1.0
+    )
+    _add_hand(spec, hand, config)
+    for i in range(6):
+        kv = 2.0 * np.sqrt(UR5_GAIN * UR5_JOINT_INERTIA[i])
+        _position_actuator(
+            spec, f"servo_ur5_{i + 1}", mujoco.mjtTrn.mjTRN_JOINT, f"ur5_joint{i + 1}", UR5_GAIN, kv, UR5_TORQUE[i]
+        )
+    _add_opening_actuator(spec, config)
+
+
+def _add_hand(spec: mujoco.MjSpec, palm: mujoco.MjsBody, config: SimConfig) -> None:
+    """Palm, two tendon-coupled fingers with pads, under ``palm`` (its frame: the fingertip centre, z up)."""
+    g = config.gripper
+    pad_t, pad_w, pad_h = g.pad_size
+    half_open = g.max_opening / 2.0
     palm_x, palm_y, palm_z = g.palm_size
     palm.add_geom(
         name="palm",
@@ -226,7 +327,6 @@ def _add_gripper(spec: mujoco.MjSpec, config: SimConfig) -> None:
     opening = spec.add_tendon(name="opening")
     opening.wrap_joint("finger_left", 1.0)
     opening.wrap_joint("finger_right", 1.0)
-    _add_gripper_actuators(spec, config)
 
 
 def _position_actuator(
@@ -242,59 +342,48 @@ def _position_actuator(
     actuator.forcerange = [-force, force]
 
 
-def _add_gripper_actuators(spec: mujoco.MjSpec, config: SimConfig) -> None:
+def _add_opening_actuator(spec: mujoco.MjSpec, config: SimConfig) -> None:
+    """The opening servo (the last actuator); it saturates at grip_force once the pads are 5 mm from target."""
     g = config.gripper
-    moving_mass = g.palm_mass + 2 * g.finger_mass
-    kv = 2.0 * np.sqrt(g.position_gain * moving_mass)  # critically damped
-    for axis in "xyz":
-        _position_actuator(
-            spec,
-            f"servo_{axis}",
-            mujoco.mjtTrn.mjTRN_JOINT,
-            f"gripper_{axis}",
-            g.position_gain,
-            kv,
-            g.palm_force_limit,
-        )
-    yaw_kv = 2.0 * np.sqrt(g.yaw_gain * 0.012)
-    _position_actuator(spec, "servo_yaw", mujoco.mjtTrn.mjTRN_JOINT, "gripper_yaw", g.yaw_gain, yaw_kv, 20.0)
-    # The opening servo saturates at grip_force once the pads are 5 mm from their target.
     _position_actuator(
         spec, "servo_opening", mujoco.mjtTrn.mjTRN_TENDON, "opening", g.grip_force / 0.005, 0.0, g.grip_force
     )
 
 
-def _resolve_ids(model: mujoco.MjModel) -> SceneIds:
+def _resolve_ids(model: mujoco.MjModel, robot: str) -> SceneIds:
     def jid(name: str) -> int:
         return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
 
-    body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "object")
+    def bid(name: str) -> int:
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+
+    body = bid("object")
     free = jid("object_free")
     qadr, vadr = model.jnt_qposadr[free], model.jnt_dofadr[free]
-    gripper_bodies = {
-        mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in ("gripper", "finger_left", "finger_right")
-    }
+    robot_bodies = {bid(n) for n in ("gripper", "finger_left", "finger_right")}
+    if robot == "ur5":
+        robot_bodies |= {bid("ur5_base")} | {bid(f"ur5_link{i}") for i in range(1, 7)}
+        joints = [jid(f"ur5_joint{i}") for i in range(1, 7)]
+    else:
+        joints = [jid(f"gripper_{a}") for a in ("x", "y", "z", "yaw")]
     geom_body = model.geom_bodyid
-    joints = [jid(f"gripper_{a}") for a in ("x", "y", "z", "yaw")]
     fingers = [jid("finger_left"), jid("finger_right")]
-    actuators = [
-        mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"servo_{a}") for a in ("x", "y", "z", "yaw", "opening")
-    ]
     return SceneIds(
         object_body=body,
         object_qpos=slice(int(qadr), int(qadr) + 7),
         object_qvel=slice(int(vadr), int(vadr) + 6),
         object_geoms=np.flatnonzero(geom_body == body),
-        gripper_geoms=np.flatnonzero(np.isin(geom_body, list(gripper_bodies))),
+        gripper_geoms=np.flatnonzero(np.isin(geom_body, list(robot_bodies))),
         pad_geoms=(
             mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "pad_left"),
             mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "pad_right"),
         ),
-        gripper_qpos=model.jnt_qposadr[joints].copy(),
-        gripper_qvel=model.jnt_dofadr[joints].copy(),
+        pose_qpos=model.jnt_qposadr[joints].copy(),
+        pose_qvel=model.jnt_dofadr[joints].copy(),
         finger_qpos=model.jnt_qposadr[fingers].copy(),
         finger_qvel=model.jnt_dofadr[fingers].copy(),
-        actuators=np.array(actuators),
+        pose_actuators=slice(0, len(joints)),
+        opening_actuator=len(joints),
         overhead_camera=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "overhead"),
         side_camera=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "side"),
     )

@@ -27,7 +27,7 @@ from grasprefine.geometry import (
 from grasprefine.objects import ObjectConfig, ObjectModel, load_object
 from grasprefine.sim._mujoco import mujoco
 from grasprefine.sim.config import SimConfig
-from grasprefine.sim.grasp import STATE_SPEC, Perturbation, StepObserver, TrialRunner
+from grasprefine.sim.grasp import STATE_SPEC, Perturbation, StepObserver, TrialRunner, driver_for
 from grasprefine.sim.render import OverheadImage, SideViewRecorder, render_overhead
 from grasprefine.sim.scene import PARK_HEIGHT, build_model
 from grasprefine.types import (
@@ -118,11 +118,13 @@ class GraspSimulator:
         The gripper is parked out of the camera's view meanwhile.
         """
         model, ids, scene = self.model, self.ids, self.config.scene
-        park = np.array([0.0, 0.0, PARK_HEIGHT, 0.0])
-        data.qpos[ids.gripper_qpos] = park
+        park = driver_for(self.config).joints(np.array([0.0, 0.0, PARK_HEIGHT, 0.0]))
+        if park is None:
+            raise SimulationError(f"the {self.config.robot} robot cannot reach its parking pose above the table")
+        data.qpos[ids.pose_qpos] = park
         data.qpos[ids.finger_qpos] = self.config.gripper.max_opening / 2
-        data.ctrl[ids.actuators[:4]] = park
-        data.ctrl[ids.actuators[4]] = self.config.gripper.max_opening
+        data.ctrl[ids.pose_actuators] = park
+        data.ctrl[ids.opening_actuator] = self.config.gripper.max_opening
         check_every = 10
         window = 5  # checks, i.e. 0.1 s at the 2 ms default timestep
         # Speed bound of any point of the object: |v| + |ω| r, r its largest distance from the centre of mass.
