@@ -6,6 +6,7 @@ naming the object and the problem, with exit status 2.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -273,6 +274,7 @@ def run(
     workers: Annotated[int | None, typer.Option(min=1, help="Worker processes [default: one per core].")] = None,
     executor: Annotated[str, typer.Option(help="local (process pool) or ray.")] = "local",
     ray_address: Annotated[str | None, typer.Option(help="Ray cluster address (default: start a local Ray).")] = None,
+    robot: Annotated[str | None, typer.Option(help="floating or ur5 [default: floating, or the config's].")] = None,
 ) -> None:
     """Run (or resume) the whole experiment: label, try, classify, refine, verify, store, report."""
     from grasprefine.pipeline import load_config, run_experiment
@@ -291,6 +293,8 @@ def run(
             seed=seed,
             refiners=None if refiners is None else tuple(r.strip() for r in refiners.split(",")),
         )
+        if robot is not None:
+            settings = dataclasses.replace(settings, sim=dataclasses.replace(settings.sim, robot=robot))
         results = run_experiment(
             settings, out, workers=workers, executor=executor, ray_address=ray_address, echo=typer.echo
         )

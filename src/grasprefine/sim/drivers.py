@@ -16,7 +16,7 @@ from grasprefine.robots.ur5 import Ur5Mount, flange_target, inverse_kinematics, 
 
 UR5_HOME = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
 """The UR5's elbow-up home configuration, radians."""
-IK_WAYPOINTS = 12
+IK_WAYPOINTS = 4
 """Cartesian waypoints solved by IK along a straight move; joint targets are interpolated between them."""
 
 
