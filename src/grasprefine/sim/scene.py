@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from grasprefine.objects.model import ObjectModel
-from grasprefine.robots.ur5 import ALPHA, A, D, matrix_to_quaternion
+from grasprefine.robots.ur5 import ALPHA, JOINT_LIMITS, A, D, matrix_to_quaternion
 from grasprefine.sim._mujoco import mujoco
 from grasprefine.sim.config import SimConfig
 
@@ -33,7 +33,7 @@ PARK_HEIGHT = 0.45
 """Fingertip height of the idle gripper during settling and imaging, metres (hidden from the camera)."""
 TABLE_RGBA = (0.45, 0.43, 0.4, 1.0)
 
-UR5_A, UR5_D, UR5_ALPHA = A, D, ALPHA
+UR5_A, UR5_D, UR5_ALPHA, UR5_JOINT_LIMITS = A, D, ALPHA, JOINT_LIMITS
 UR5_MASSES = (3.7, 8.393, 2.275, 1.219, 1.219, 0.1879)
 """Link masses of the UR5, kilograms (from its published description)."""
 UR5_RADII = (0.06, 0.055, 0.045, 0.04, 0.04, 0.035)
@@ -253,7 +253,13 @@ def _add_ur5_gripper(spec: mujoco.MjSpec, config: SimConfig) -> None:
             body.pos = [UR5_A[i - 1], 0.0, UR5_D[i - 1]]
             body.quat = [np.cos(UR5_ALPHA[i - 1] / 2), np.sin(UR5_ALPHA[i - 1] / 2), 0, 0]
         body.add_joint(
-            name=f"ur5_joint{i + 1}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1], armature=0.1, damping=5.0
+            name=f"ur5_joint{i + 1}",
+            type=mujoco.mjtJoint.mjJNT_HINGE,
+            axis=[0, 0, 1],
+            armature=0.1,
+            damping=5.0,
+            range=np.degrees(UR5_JOINT_LIMITS[i]).tolist(),  # MjSpec takes hinge ranges in degrees
+            limited=mujoco.mjtLimited.mjLIMITED_TRUE,
         )
         body.add_geom(
             type=mujoco.mjtGeom.mjGEOM_CAPSULE,
