@@ -23,3 +23,17 @@ def cube_sim() -> GraspSimulator:
 def bar_sim() -> GraspSimulator:
     """A 20 cm × 3 cm × 3 cm bar along world x."""
     return GraspSimulator("box:0.2x0.03x0.03")
+
+
+@pytest.fixture(scope="session")
+def small_run(tmp_path_factory):
+    """A finished two-object run refining one failed candidate per object with CEM (budget 30 trials).
+
+    Commands that add tables (robustness, transfer) may write to it; none changes what the run stored.
+    """
+    from grasprefine.pipeline import RunConfig, run_experiment
+
+    folder = tmp_path_factory.mktemp("small_run")
+    config = RunConfig(objects=2, refiners=("cem",), refine="failed", budget=30)
+    run_experiment(config, folder, workers=1, echo=lambda _: None, report=False)
+    return folder

@@ -5,7 +5,6 @@ from __future__ import annotations
 import pytest
 from helpers import rect_at
 
-from grasprefine.pipeline import RunConfig, run_experiment
 from grasprefine.sim import Perturbation
 from grasprefine.sim.pybullet_backend import PyBulletGraspSimulator
 from grasprefine.transfer import agreement, run_transfer
@@ -38,15 +37,8 @@ def test_pybullet_trials_are_reproducible(cube_sim, cube_pybullet):
     assert cube_pybullet.run_trial(world, perturbation) == cube_pybullet.run_trial(world, perturbation)
 
 
-def test_transfer_command_checks_every_refinement(tmp_path):
-    run_experiment(
-        RunConfig(objects=2, refiners=("cem",), refine="failed", budget=30),
-        tmp_path,
-        workers=1,
-        echo=lambda _: None,
-        report=False,
-    )
-    rows = run_transfer(tmp_path)
+def test_transfer_command_checks_every_refinement(small_run):
+    rows = run_transfer(small_run)
     assert rows and {r["grasp"] for r in rows} == {"start", "best"}
     assert all(r["trials"] == 3 and 0 <= r["successes"] <= 3 for r in rows)
     counts = agreement(rows)

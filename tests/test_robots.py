@@ -10,7 +10,6 @@ import pytest
 
 from grasprefine.export import export_grasps
 from grasprefine.geometry import quat_geodesic_angle
-from grasprefine.pipeline import RunConfig, run_experiment
 from grasprefine.robots.ur5 import (
     Ur5Mount,
     flange_target,
@@ -61,11 +60,9 @@ def test_quaternion_of_known_rotations():
     assert matrix_to_quaternion(half_turn_about_x) == pytest.approx([0, 1, 0, 0])
 
 
-def test_export_in_world_and_robot_frames(tmp_path):
-    config = RunConfig(objects=2, refiners=("cem",), refine="failed", budget=30)
-    run_experiment(config, tmp_path, workers=1, echo=lambda _: None, report=False)
-    world = export_grasps(tmp_path, "world")
-    robot = export_grasps(tmp_path, "robot")
+def test_export_in_world_and_robot_frames(small_run):
+    world = export_grasps(small_run, "world")
+    robot = export_grasps(small_run, "robot")
     assert world and len(world) == len(robot)
     base = Ur5Mount().base_pose()
     for w, r in zip(world, robot, strict=True):
@@ -77,7 +74,7 @@ def test_export_in_world_and_robot_frames(tmp_path):
         assert flange[:3, 3] == pytest.approx(r["flange"]["position"], abs=1e-6)
     json.dumps(robot)  # plain JSON
     with pytest.raises(ValueError, match="frame"):
-        export_grasps(tmp_path, "camera")
+        export_grasps(small_run, "camera")
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,6 @@ from typer.testing import CliRunner
 
 from grasprefine.cli import app
 from grasprefine.objects import ObjectConfig
-from grasprefine.pipeline import RunConfig, run_experiment
 from grasprefine.robustness import grasp_robustness, run_robustness
 from grasprefine.sim import GraspSimulator, GripperConfig, Perturbation, RobustnessConfig, SimConfig
 
@@ -48,20 +47,13 @@ def test_robustness_is_deterministic_by_seed(cube_sim):
     assert grasp_robustness(cube_sim, rect, 6, seed=1) == grasp_robustness(cube_sim, rect, 6, seed=1)
 
 
-def test_robustness_command_stores_rows_and_reports_them(tmp_path):
-    run_experiment(
-        RunConfig(objects=2, refiners=("cem",), refine="failed", budget=30),
-        tmp_path,
-        workers=1,
-        echo=lambda _: None,
-        report=False,
-    )
-    first = run_robustness(tmp_path, samples=4, seed=0)
+def test_robustness_command_stores_rows_and_reports_them(small_run):
+    first = run_robustness(small_run, samples=4, seed=0)
     assert first and {r["grasp"] for r in first} == {"geometric", "refined:cem"}
     assert all(0.0 <= r["low"] <= r["probability"] <= r["high"] <= 1.0 for r in first)
-    assert run_robustness(tmp_path, samples=4, seed=0) == first
-    result = CliRunner().invoke(app, ["robustness", str(tmp_path), "--samples", "4"])
+    assert run_robustness(small_run, samples=4, seed=0) == first
+    result = CliRunner().invoke(app, ["robustness", str(small_run), "--samples", "4"])
     assert result.exit_code == 0, result.output
-    assert "success probability" in (tmp_path / "report.md").read_text()
+    assert "success probability" in (small_run / "report.md").read_text()
     with pytest.raises(ValueError, match="samples"):
-        run_robustness(tmp_path, samples=0)
+        run_robustness(small_run, samples=0)

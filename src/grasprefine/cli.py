@@ -122,6 +122,12 @@ def grasp(
     )
 
 
+def _require_run(run_dir: Path) -> None:
+    """Fail with a clear message unless ``run_dir`` holds a run's results database."""
+    if not (run_dir / "results.sqlite").is_file():
+        _fail(ValueError(f"{run_dir} holds no results.sqlite: not a run folder"))
+
+
 def _slug(spec: str) -> str:
     """A folder name for an object: a mesh file's stem, or the specification with ':' replaced."""
     return Path(spec).stem if Path(spec).expanduser().is_file() else spec.replace(":", "_")
@@ -319,8 +325,7 @@ def report(run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="Fold
     """Write report.md and a self-contained report.html from a run's results database."""
     from grasprefine.report import write_report
 
-    if not (run_dir / "results.sqlite").is_file():
-        _fail(ValueError(f"{run_dir} holds no results.sqlite: not a run folder"))
+    _require_run(run_dir)
     markdown, html = write_report(run_dir)
     typer.echo(f"report: {html} (and {markdown.name})")
 
@@ -335,8 +340,7 @@ def robustness(
     from grasprefine.report import write_report
     from grasprefine.robustness import run_robustness
 
-    if not (run_dir / "results.sqlite").is_file():
-        _fail(ValueError(f"{run_dir} holds no results.sqlite: not a run folder"))
+    _require_run(run_dir)
     try:
         rows = run_robustness(run_dir, samples=samples, seed=seed)
     except (GraspRefineError, ValueError) as error:
@@ -361,8 +365,7 @@ def transfer(
     from grasprefine.report import write_report
     from grasprefine.transfer import agreement, run_transfer
 
-    if not (run_dir / "results.sqlite").is_file():
-        _fail(ValueError(f"{run_dir} holds no results.sqlite: not a run folder"))
+    _require_run(run_dir)
     try:
         rows = run_transfer(run_dir, to)
     except (GraspRefineError, ValueError) as error:
@@ -382,8 +385,7 @@ def export(
     """Write the run's refined grasps as poses (position, quaternion, opening in metres) in JSON."""
     from grasprefine.export import export_grasps
 
-    if not (run_dir / "results.sqlite").is_file():
-        _fail(ValueError(f"{run_dir} holds no results.sqlite: not a run folder"))
+    _require_run(run_dir)
     try:
         entries = export_grasps(run_dir, frame)
     except (GraspRefineError, ValueError) as error:
