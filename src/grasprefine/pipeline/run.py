@@ -86,17 +86,24 @@ def run_experiment(
             echo(f"resuming: {len(names) - len(jobs)} of {len(names)} objects already stored")
         runner = RayExecutor(ray_address, workers) if executor == "ray" else LocalExecutor(workers)
         counts: Counter[str] = Counter()
-        bar = tqdm(total=len(jobs), desc="objects", unit="obj", disable=not sys.stderr.isatty(), file=sys.stderr)
-        with bar:
+        quiet = not sys.stderr.isatty()
+        # One bar per stage: candidate evaluation (every object), then refinement (the objects that need it;
+        # its total grows as evaluations reveal them). Both advance as objects finish.
+        evaluated = tqdm(total=len(jobs), desc="evaluate", unit="obj", disable=quiet, file=sys.stderr, position=0)
+        refined = tqdm(total=0, desc="refine  ", unit="obj", disable=quiet, file=sys.stderr, position=1)
+        with evaluated, refined:
             for record in runner.run(jobs, config):
                 store.add(record)
                 counts[record.object_class] += 1
-                bar.set_postfix({k: v for k, v in sorted(counts.items())}, refresh=False)
-                bar.update()
-                if bar.disable:
+                evaluated.set_postfix({k: v for k, v in sorted(counts.items())}, refresh=False)
+                evaluated.update()
+                if record.refinements:
+                    refined.total += 1
+                    refined.update()
+                if quiet:
                     echo(summary_line(record))
                 else:
-                    bar.write(summary_line(record))
+                    evaluated.write(summary_line(record))
         if isinstance(runner, RayExecutor):
             runner.shutdown()
     finally:
