@@ -39,9 +39,13 @@ def camera_points(depth: np.ndarray, camera: CameraModel) -> np.ndarray:
 def fit_table_plane(points: np.ndarray, config: LabelerConfig) -> np.ndarray:
     """RANSAC plane through the dominant flat surface (the table), refined by least squares on its inliers."""
     flat = points.reshape(-1, 3)
-    flat = flat[np.isfinite(flat).all(axis=1)]
     rng = np.random.default_rng(0)
-    sample = flat[rng.choice(len(flat), size=min(_PLANE_SAMPLES, len(flat)), replace=False)]
+    # Sample pixels first (with replacement: RANSAC does not need distinct samples), then drop non-finite ones;
+    # touching all 300 000 points here would cost more than the whole fit.
+    sample = flat[rng.integers(0, len(flat), size=_PLANE_SAMPLES)]
+    sample = sample[np.isfinite(sample).all(axis=1)]
+    if len(sample) < 3:  # no usable depth at all: a plane above everything, so nothing counts as object
+        return np.array([0.0, 0.0, -1.0, 0.0])
     best, best_count = None, -1
     for _ in range(config.plane_iterations):
         a, b, c = sample[rng.choice(len(sample), size=3, replace=False)]
