@@ -23,6 +23,7 @@ import numpy as np
 
 from grasprefine.geometry import quat_geodesic_angle
 from grasprefine.objects.model import ObjectModel
+from grasprefine.robots.ur5 import matrix_to_quaternion
 from grasprefine.sim.config import SimConfig
 from grasprefine.sim.grasp import Measurement, Perturbation, judge
 from grasprefine.types import TrialResult, WorldGrasp
@@ -114,8 +115,6 @@ class _Trial:
         eigenvalues, eigenvectors = np.linalg.eigh(props.inertia)
         if np.linalg.det(eigenvectors) < 0:
             eigenvectors[:, 0] *= -1
-        from grasprefine.robots.ur5 import matrix_to_quaternion
-
         w, x, y, z = matrix_to_quaternion(eigenvectors)
         vertices = obj.vertices
         centre = (vertices[:, :2].max(axis=0) + vertices[:, :2].min(axis=0)) / 2.0
