@@ -31,23 +31,24 @@ def run_transfer(run_dir: Path, target: str = "pybullet") -> list[dict[str, Any]
     try:
         config = config_from_dict(json.loads(store.meta("config") or "{}"))
         rows = []
-        for name in sorted({r["object"] for r in store.rows("refinements")}):
+        refinements = store.rows("refinements")
+        for name in sorted({r["object"] for r in refinements}):
             sim = GraspSimulator(name, config.sim)
             if target == "pybullet":
                 run_other = PyBulletGraspSimulator(sim.object, config.sim).run_trial
             else:
                 run_other = GraspSimulator(sim.object, dataclasses.replace(config.sim, robot="ur5")).run_perturbed
-            for refinement in (r for r in store.rows("refinements") if r["object"] == name):
-                for grasp, prefix, mujoco_success in (
-                    ("start", "start", False),
-                    ("best", "best", bool(refinement["verified_success"])),
-                ):
-                    rect = GraspRect(*(refinement[f"{prefix}_{k}"] for k in ("x", "y", "theta", "w")))
-                    world = sim.to_world(rect)
-                    results = [
-                        run_other(world, Perturbation.draw(config.sim.trial, config.seed, i))
-                        for i in range(config.trials)
-                    ]
+            tried: dict[tuple[float, ...], list] = {}  # every refiner of an object starts from the same grasp
+            for refinement in (r for r in refinements if r["object"] == name):
+                for grasp, mujoco_success in (("start", False), ("best", bool(refinement["verified_success"]))):
+                    rect = GraspRect(*(refinement[f"{grasp}_{k}"] for k in ("x", "y", "theta", "w")))
+                    if rect.as_tuple() not in tried:
+                        world = sim.to_world(rect)
+                        tried[rect.as_tuple()] = [
+                            run_other(world, Perturbation.draw(config.sim.trial, config.seed, i))
+                            for i in range(config.trials)
+                        ]
+                    results = tried[rect.as_tuple()]
                     rows.append(
                         {
                             "object": name,

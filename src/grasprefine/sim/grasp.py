@@ -205,7 +205,7 @@ class TrialRunner:
             if observer is not None:
                 observer(data)
             if not touched and k % TOUCH_CHECK_PERIOD == 0:
-                touched = self._touching()
+                touched = _touching(data, self._roles)
         return touched
 
     def _follow(self, path: np.ndarray, observer: StepObserver | None) -> tuple[bool, float]:
@@ -261,9 +261,6 @@ class TrialRunner:
         return float(max_z - self._start_pos[2]), touched
 
     # -- judging ------------------------------------------------------------------------------------------
-
-    def _touching(self) -> bool:
-        return _touching(self.data, self._roles)
 
     def _measure(self, touched: bool, max_lift: float, perturbation: Perturbation, trial: TrialConfig) -> TrialResult:
         data, ids = self.data, self.ids
