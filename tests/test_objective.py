@@ -127,15 +127,8 @@ def test_robust_refinement_is_deterministic_by_seed(bar, name):
     assert first["trials_used"] <= 300 and first["centre_trials_used"] <= SMALL.centre_budget
 
 
-HILL_STALLS = pytest.mark.xfail(
-    strict=True,
-    reason="steepest ascent stops at a grasp whose short (10-sample) estimate was lucky, p = 0.26 on fresh "
-    "samples, and its restarts within ±(12 px, 12 px, 24°, 12 px) of the start do not reach the region in 9000",
-)
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [pytest.param(n, marks=HILL_STALLS) if n == "hill" else n for n in sorted(REFINERS)])
+@pytest.mark.parametrize("name", sorted(REFINERS))
 def test_every_refiner_ends_inside_the_robust_success_region_of_the_bar(bar, name):
     # Start 15 px off the bar's centre line and 30° off perpendicular; default estimator, K_v = 50 fresh samples.
     session = RefinementSession(bar, DEFAULT_START, budget=9000, objective=Objective.ROBUST)

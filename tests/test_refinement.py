@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
 from typer.testing import CliRunner
 
 from grasprefine.agents import DEFAULT_BUDGET, REFINERS, CEMConfig, DQNConfig, make_refiner, run_refiner
+from grasprefine.agents.base import EpisodeLog
+from grasprefine.agents.baselines import HillClimbRefiner
 from grasprefine.cli import app
 from grasprefine.envs import DEFAULT_OBJECT, DEFAULT_START
 from grasprefine.refinement import (
@@ -22,8 +25,10 @@ from grasprefine.refinement import (
     GraspLattice,
     RefinementSession,
     ResultCache,
+    rank,
 )
 from grasprefine.refinement.cache import cache_key
+from grasprefine.refinement.session import Evaluation
 from grasprefine.sim import GraspSimulator
 from grasprefine.types import GraspRect
 
@@ -168,3 +173,52 @@ def test_registry_entries_name_their_class_config_and_description(name):
     refiner = make_refiner(name, entry.config())
     assert type(refiner) is entry.refiner and refiner.name == name and refiner.config == entry.config()
     assert entry.description and "\n" not in entry.description and len(entry.description) <= 80
+
+
+@dataclass(frozen=True)
+class Point:
+    """A grasp of the made-up landscape, ranked like a grasp result."""
+
+    rect: GraspRect
+    success: bool
+    score: float
+
+
+class RidgeSession:
+    """A stand-in session over a made-up landscape in the x offset: a local peak at +20 px, a dip at +23…+25 px
+    that no climb crosses, and successes from +30 px on. Evaluations are free until ``limit`` of them."""
+
+    def __init__(self, limit: int = 3000) -> None:
+        self.start = GraspRect(100.0, 100.0, 90.0, 40.0)
+        self.limit, self.count, self.best = limit, 0, None
+
+    def lattice(self) -> GraspLattice:
+        return GraspLattice(self.start, (640, 480), 4.0, 120.0)
+
+    @property
+    def solved(self) -> bool:
+        return self.best is not None and self.best.success
+
+    def evaluate(self, rect: GraspRect):
+        return self.evaluate_batch([rect])[0]
+
+    def evaluate_batch(self, rects: list[GraspRect]):
+        answers = []
+        for rect in rects:
+            if self.count >= self.limit:
+                raise BudgetExhaustedError("limit")
+            self.count += 1
+            dx = rect.x - self.start.x
+            elsewhere = abs(rect.y - self.start.y) + abs(rect.w - self.start.w) + abs(rect.theta - self.start.theta)
+            base = 0.5 - 0.01 * abs(dx - 20) if dx <= 22 else (-1.0 if dx <= 25 else 0.6 + 0.01 * (dx - 26))
+            result = Point(rect, success=dx >= 30, score=base - 0.001 * elsewhere)
+            self.best = result if self.best is None or rank(result) > rank(self.best) else self.best
+            answers.append(Evaluation(result, cached=False, trials_used=self.count))
+        return answers
+
+
+def test_hill_climbing_restarts_around_its_best_grasp_and_crosses_a_dip():
+    # Restarts within ±12 px of the start would climb back to the local peak at +20 px for ever.
+    session = RidgeSession()
+    HillClimbRefiner().search(session, np.random.default_rng(0), EpisodeLog())
+    assert session.solved and session.best.rect.x - session.start.x >= 30

@@ -65,10 +65,16 @@ class RandomWalkRefiner:
 
 @dataclass(frozen=True)
 class HillClimbConfig:
-    """Greedy hill climbing over the 8 lattice neighbours, with random restarts.
+    """Greedy hill climbing over the 8 lattice neighbours, with random restarts around the best grasp so far.
+
+    Restarting around the best grasp rather than ``s_init`` (an iterated local search) lets the climb go on
+    from where it got to: under the ``robust`` objective a climb often stalls on a grasp whose 10-sample
+    estimate was lucky, and restarts around ``s_init`` never leave the start's neighbourhood (on the bar from
+    15 px and 30° off, none of 1055 estimates in 9000 samples was a robust success; around the best, two seeds
+    were verified 50/50 after 4280 and 2475 samples).
 
     Attributes:
-        restart_radius: restarts are drawn uniformly within ± these lattice units of ``s_init``
+        restart_radius: restarts are drawn uniformly within ± these lattice units of the best grasp so far
             (x px, y px, θ in 2° units, w in 2 px units).
         early_stop: stop once a grasp meets the stop rule.
     """
@@ -78,7 +84,8 @@ class HillClimbConfig:
 
 
 class HillClimbRefiner:
-    """Move to the best of the 8 neighbours (all evaluated together) while it improves; else restart."""
+    """Move to the best of the 8 neighbours (all evaluated together) while it improves; else restart near the
+    best grasp found so far."""
 
     name: ClassVar[str] = "hill"
 
@@ -93,17 +100,19 @@ class HillClimbRefiner:
     def search(self, session: RefinementSession, rng: np.random.Generator, log: EpisodeLog) -> None:
         """Climb until the budget is spent or the session is solved (see :class:`Refiner`)."""
         lattice = session.lattice()
-        current = np.zeros(4, dtype=np.int64)
-        current_result = session.evaluate(lattice.rect(current)).result
+        best_offsets = current = np.zeros(4, dtype=np.int64)
+        best_result = current_result = session.evaluate(lattice.rect(current)).result
         radius = np.asarray(self.config.restart_radius)
         while not (self.config.early_stop and session.solved):
             neighbours = [lattice.step(current, action) for action in MOVES]
             evaluations = session.evaluate_batch([lattice.rect(n) for n in neighbours])
-            best = max(range(len(MOVES)), key=lambda i: rank(evaluations[i].result))
-            if rank(evaluations[best].result) > rank(current_result):
-                current, current_result = neighbours[best], evaluations[best].result
+            top = max(range(len(MOVES)), key=lambda i: rank(evaluations[i].result))
+            if rank(evaluations[top].result) > rank(current_result):
+                current, current_result = neighbours[top], evaluations[top].result
+                if rank(current_result) > rank(best_result):
+                    best_offsets, best_result = current, current_result
             else:
-                current = lattice.clip(rng.integers(-radius, radius + 1))
+                current = lattice.clip(best_offsets + rng.integers(-radius, radius + 1))
                 current_result = session.evaluate(lattice.rect(current)).result
 
 
