@@ -3,6 +3,7 @@ verifies by robust success, for every refiner, in sessions, candidate evaluation
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 
@@ -23,7 +24,7 @@ from grasprefine.refinement import (
     parse_objective,
 )
 from grasprefine.refinement.centre import centre
-from grasprefine.robust import VERIFICATION_FIRST_SAMPLE, RobustConfig, estimate_robust
+from grasprefine.robust import CONFIRMATION_FIRST_SAMPLE, VERIFICATION_FIRST_SAMPLE, RobustConfig, estimate_robust
 from grasprefine.sim import GraspSimulator
 from grasprefine.store import CandidateRow, RefinementRow, VerificationTrialRow
 from grasprefine.types import GraspRect
@@ -83,17 +84,41 @@ def test_objectives_registry_names_every_objective():
 
 
 def test_robust_session_charges_simulated_samples_and_revisits_are_free(bar):
-    session = RefinementSession(bar, DEFAULT_START, budget=24, objective=Objective.ROBUST, robust=SMALL)
-    first = session.evaluate(GraspRect(320, 240, 90, 50))
-    assert not first.cached and session.trials_used == first.result.simulated == first.result.samples
-    assert first.result == estimate_robust(bar, GraspRect(320, 240, 90, 50), SMALL)  # the estimator's value
-    again = session.evaluate(GraspRect(320, 240, 90, 50))
+    session = RefinementSession(bar, DEFAULT_START, budget=40, objective=Objective.ROBUST, robust=SMALL)
+    good = GraspRect(320, 240, 90, 50)
+    first = session.evaluate(good)
+    search = estimate_robust(bar, good, SMALL)  # a robust success on the search's samples: confirmed
+    assert search.success and first.result == estimate_robust(bar, good, SMALL, 0, CONFIRMATION_FIRST_SAMPLE)
+    assert not first.cached and session.trials_used == search.samples + first.result.samples
+    again = session.evaluate(good)
     assert again.cached and again.result is first.result and session.trials_used == first.trials_used
-    session.evaluate(DEFAULT_START)
-    with pytest.raises(BudgetExhaustedError):  # fewer than max_samples left
+    failed = session.evaluate(DEFAULT_START)  # no robust success: no confirmation
+    assert failed.result.first_sample == 0 and session.trials_used == first.trials_used + failed.result.samples
+    assert session.confirmations == 1
+    with pytest.raises(BudgetExhaustedError):  # fewer than an estimate and its confirmation (2 × 10) left
         session.evaluate(GraspRect(300, 240, 90, 50))
     with pytest.raises(ValueError, match="max_samples"):
-        RefinementSession(bar, DEFAULT_START, budget=9, objective=Objective.ROBUST, robust=SMALL)
+        RefinementSession(bar, DEFAULT_START, budget=19, objective=Objective.ROBUST, robust=SMALL)
+
+
+def test_a_grasp_lucky_on_the_search_samples_fails_its_confirmation(bar, monkeypatch):
+    # Stand-in estimates: every grasp succeeds on the search's samples (0 …) and fails on fresh ones.
+    real = estimate_robust(bar, GraspRect(320, 240, 90, 50), SMALL)
+    lucky, unlucky = real.trials, tuple(dataclasses.replace(t, success=False, score=-1.0) for t in real.trials)
+
+    def stand_in(sim, rect, config, seed, sample_offset=0, **_):
+        trials = lucky if sample_offset == 0 else unlucky
+        return dataclasses.replace(real, rect=rect, first_sample=sample_offset, trials=trials, simulated=len(trials))
+
+    monkeypatch.setattr("grasprefine.refinement.session.estimate_robust", stand_in)
+    session = RefinementSession(bar, DEFAULT_START, budget=200, objective=Objective.ROBUST, robust=SMALL)
+    evaluations = [session.evaluate(GraspRect(320 + dx, 240, 90, 50)) for dx in range(3)]
+    blocks = [e.result.first_sample for e in evaluations]
+    assert blocks == [CONFIRMATION_FIRST_SAMPLE + j * SMALL.max_samples for j in range(3)]  # a fresh block each
+    assert not session.solved and session.trials_to_first_success is None and session.trials_used == 60
+    unconfirmed = dataclasses.replace(SMALL, confirm=False)
+    session = RefinementSession(bar, DEFAULT_START, budget=200, objective=Objective.ROBUST, robust=unconfirmed)
+    assert session.evaluate(DEFAULT_START).result.success and session.solved and session.trials_used == 10
 
 
 def test_robust_stop_rule_is_robust_success_whatever_the_stop_score(bar):

@@ -37,6 +37,9 @@ VERIFICATION_FIRST_SAMPLE = 1_000_000
 CHECK_FIRST_SAMPLE = 2_000_000
 """The ``robustness`` check of a ``robust`` run numbers its samples from here on, so that it never scores a
 grasp on the samples its search or its verification chose it on."""
+CONFIRMATION_FIRST_SAMPLE = 3_000_000
+"""A search's confirmations (:attr:`RobustConfig.confirm`) number their samples from here on, ``max_samples``
+per confirmation: the ``j``-th of a session starts at ``CONFIRMATION_FIRST_SAMPLE + j * max_samples``."""
 
 
 class Decision(StrEnum):
@@ -74,6 +77,11 @@ class RobustConfig:
             grasp (``docs/refinement.md``); 0 turns the centre phase off.
         centre_samples: the fixed number of samples (the first ones, so mostly cached) of each estimate of the
             centre phase, so that its estimates are comparable.
+        confirm: in a refinement, a grasp that is a robust success on the search's samples is estimated again on
+            a fresh block of samples (from :data:`CONFIRMATION_FIRST_SAMPLE`), and that estimate is the one the
+            search sees (success, reward, stop rule). A search compares hundreds of grasps on the same samples
+            and, without it, stops on one that was lucky on them: in a 300-object run, 5 of 11 DQN grasps that
+            met the stop rule held in only 72–88 % of 50 fresh samples.
         uncertainty: what a sample perturbs.
     """
 
@@ -85,6 +93,7 @@ class RobustConfig:
     verify_samples: int = 50
     centre_budget: int = 600
     centre_samples: int = 20
+    confirm: bool = True
     uncertainty: UncertaintyModel = field(default_factory=UncertaintyModel)
 
     def __post_init__(self) -> None:
@@ -102,6 +111,12 @@ class RobustConfig:
                 f"{self.centre_budget}, {self.centre_samples}"
             )
         z_score(self.confidence)  # validates the confidence
+
+    @property
+    def max_evaluation_samples(self) -> int:
+        """The most samples one refinement evaluation can simulate: an estimate and, with ``confirm``, its
+        confirmation."""
+        return self.max_samples * (2 if self.confirm else 1)
 
     @property
     def z(self) -> float:

@@ -107,8 +107,9 @@ class RunConfig:
             raise ValueError(f"unknown refiner(s) {', '.join(unknown)}; choose from {', '.join(REFINERS)}")
         if self.refine not in tuple(RefineMode):
             raise ValueError(f"refine must be one of {', '.join(RefineMode)}, got {self.refine!r}")
-        if parse_objective(self.objective) is Objective.ROBUST and self.budget < self.robust.max_samples:
-            raise ValueError(f"the robust objective needs budget ≥ robust.max_samples ({self.robust.max_samples})")
+        least = self.robust.max_evaluation_samples
+        if parse_objective(self.objective) is Objective.ROBUST and self.budget < least:
+            raise ValueError(f"the robust objective needs budget ≥ {least} (robust.max_samples, twice with confirm)")
         if self.trials < 1 or self.budget < self.trials:
             raise ValueError(f"need trials ≥ 1 and budget ≥ trials, got trials={self.trials}, budget={self.budget}")
 

@@ -2,12 +2,13 @@
 
 Budget rule: the budget counts **simulated grasp trials**. Under the ``paper`` objective a state evaluated for
 the first time costs its ``N`` trials; under ``robust`` it costs the uncertainty samples its sequential estimate
-simulated (10–50; samples already in the session's sample cache are free), and a new grasp is evaluated only
-while the budget holds ``max_samples`` more. A revisit answered by the cache is free (the simulator does no
-work). Every refiner evaluates grasps only through :meth:`RefinementSession.evaluate`, which also tracks the best
-grasp, the trials spent until the first successful grasp, and whether the stop criterion was met. A refiner
-never needs to know the objective: an evaluation's result reads alike (``rect``, ``success``, ``score``,
-``trials``) under both.
+simulated (10–50; samples already in the session's sample cache are free) plus, when it is a robust success,
+those of its confirmation on fresh samples (``RobustConfig.confirm``), and a new grasp is evaluated only while
+the budget holds ``RobustConfig.max_evaluation_samples`` more. A revisit answered by the cache is free (the
+simulator does no work). Every refiner evaluates grasps only through :meth:`RefinementSession.evaluate`, which
+also tracks the best grasp, the trials spent until the first successful grasp, and whether the stop criterion
+was met. A refiner never needs to know the objective: an evaluation's result reads alike (``rect``,
+``success``, ``score``, ``trials``) under both.
 """
 
 from __future__ import annotations
@@ -20,7 +21,13 @@ from grasprefine.geometry import metres_to_pixels
 from grasprefine.refinement.cache import ResultCache, cache_key
 from grasprefine.refinement.lattice import GraspLattice
 from grasprefine.refinement.objective import Objective
-from grasprefine.robust import RobustConfig, RobustEstimate, SampleCache, estimate_robust
+from grasprefine.robust import (
+    CONFIRMATION_FIRST_SAMPLE,
+    RobustConfig,
+    RobustEstimate,
+    SampleCache,
+    estimate_robust,
+)
 from grasprefine.sim import GraspSimulator
 from grasprefine.types import GraspRect, GraspRefineError, GraspResult
 
@@ -64,6 +71,8 @@ class RefinementSession:
         objective: how a grasp is judged (:class:`Objective`).
         robust: the robust estimator's settings (``robust`` objective).
         samples: the uncertainty-sample cache of the robust estimates (cached samples are free).
+        confirmations: confirmations drawn so far (``robust`` with ``confirm``); the next one's block of fresh
+            samples starts at ``CONFIRMATION_FIRST_SAMPLE + confirmations * max_samples``.
     """
 
     simulator: GraspSimulator
@@ -82,13 +91,15 @@ class RefinementSession:
     cache_hits: int = 0
     trials_to_first_success: int | None = None
     best: Result | None = None
+    confirmations: int = 0
     _estimates: dict[str, RobustEstimate] = field(default_factory=dict, repr=False)
     history: list[Evaluation] = field(default_factory=list)
     started: float = field(default_factory=time.perf_counter)
 
     def __post_init__(self) -> None:
-        if self.objective is Objective.ROBUST and self.budget is not None and self.budget < self.robust.max_samples:
-            raise ValueError(f"a robust session needs a budget of at least max_samples ({self.robust.max_samples})")
+        least = self.robust.max_evaluation_samples
+        if self.objective is Objective.ROBUST and self.budget is not None and self.budget < least:
+            raise ValueError(f"a robust session needs a budget of at least {least} (max_samples, twice with confirm)")
 
     @property
     def solved(self) -> bool:
@@ -147,14 +158,22 @@ class RefinementSession:
         known = self._estimates.get(key)
         if known is not None:
             return self._record(known, cached=True)
-        if self.budget is not None and self.budget - self.trials_used < self.robust.max_samples:
+        if self.budget is not None and self.budget - self.trials_used < self.robust.max_evaluation_samples:
             raise BudgetExhaustedError(f"budget of {self.budget} trials spent")
         estimate = estimate_robust(
             self.simulator, rect, self.robust, self.seed, cache=self.samples, workers=self.workers
         )
+        simulated = estimate.simulated
+        if estimate.success and self.robust.confirm:
+            first = CONFIRMATION_FIRST_SAMPLE + self.confirmations * self.robust.max_samples
+            estimate = estimate_robust(
+                self.simulator, rect, self.robust, self.seed, first, cache=self.samples, workers=self.workers
+            )
+            self.confirmations += 1
+            simulated += estimate.simulated
         self._estimates[key] = estimate
-        self.trials_used += estimate.simulated
-        return self._record(estimate, cached=estimate.simulated == 0)
+        self.trials_used += simulated
+        return self._record(estimate, cached=simulated == 0)
 
     def fixed_estimate(self, rect: GraspRect, samples: int) -> RobustEstimate:
         """The robust estimate of ``rect`` over exactly the first ``samples`` samples (all drawn, comparable
