@@ -22,6 +22,7 @@ from grasprefine.refinement import (
     RefinementSession,
     meets_stop,
     parse_objective,
+    rank,
 )
 from grasprefine.refinement.centre import centre
 from grasprefine.robust import CONFIRMATION_FIRST_SAMPLE, VERIFICATION_FIRST_SAMPLE, RobustConfig, estimate_robust
@@ -118,14 +119,20 @@ def test_a_grasp_lucky_on_the_search_samples_fails_its_confirmation(bar, monkeyp
     assert not session.solved and session.trials_to_first_success is None and session.trials_used == 60
     unconfirmed = dataclasses.replace(SMALL, confirm=False)
     session = RefinementSession(bar, DEFAULT_START, budget=200, objective=Objective.ROBUST, robust=unconfirmed)
-    assert session.evaluate(DEFAULT_START).result.success and session.solved and session.trials_used == 10
+    unconfirmed_result = session.evaluate(DEFAULT_START).result
+    assert unconfirmed_result.success and unconfirmed_result.first_sample == 0 and session.trials_used == 10
 
 
-def test_robust_stop_rule_is_robust_success_whatever_the_stop_score(bar):
-    good = estimate_robust(bar, GraspRect(320, 240, 90, 50), SMALL)
+def test_robust_stop_rule_is_a_confident_robust_success_whatever_the_stop_score(bar):
+    good = GraspRect(320, 240, 90, 50)
+    confident = estimate_robust(bar, good)  # default settings: no failure in 35 samples is an accept
+    short = estimate_robust(bar, good, SMALL)  # 10/10: a robust success, but the interval still holds p*
     bad = estimate_robust(bar, DEFAULT_START, SMALL)
-    assert good.success and meets_stop(good, stop_score=1.0)
+    assert confident.decision == "accept" and meets_stop(confident, stop_score=1.0)
+    assert short.success and short.decision == "undecided" and not meets_stop(short, stop_score=-1.0)
     assert not bad.success and not meets_stop(bad, stop_score=-1.0)
+    perfect_but_short = dataclasses.replace(short, trials=tuple(dataclasses.replace(t, score=1) for t in short.trials))
+    assert rank(confident) > rank(perfect_but_short)  # a confident success first, whatever the mean scores
 
 
 def test_centre_phase_never_lowers_the_grasp_and_keeps_to_its_budget(bar):

@@ -23,6 +23,7 @@ from grasprefine.refinement.lattice import GraspLattice
 from grasprefine.refinement.objective import Objective
 from grasprefine.robust import (
     CONFIRMATION_FIRST_SAMPLE,
+    Decision,
     RobustConfig,
     RobustEstimate,
     SampleCache,
@@ -212,17 +213,26 @@ class RefinementSession:
         return time.perf_counter() - self.started
 
 
-def rank(result: Result) -> tuple[bool, float]:
-    """Ordering of grasps: a successful one (all N trials, or robust success) beats any that is not; then the
-    mean score (over the trials, or over the uncertainty samples)."""
-    return (result.success, result.score)
+def rank(result: Result) -> tuple[bool, bool, float]:
+    """Ordering of grasps: a successful one (all N trials, or robust success) beats any that is not; then, under
+    ``robust``, a confident one (an ``accept`` decision) beats one that is not; then the mean score (over the
+    trials, or over the uncertainty samples). Under ``paper`` the middle key is always False, so the order is
+    (success, score) as published."""
+    return (result.success, _confident(result), result.score)
 
 
 def meets_stop(result: Result, stop_score: float) -> bool:
     """The stop rule. ``paper``: success in all trials with a mean score of at least ``stop_score``.
-    ``robust`` (a :class:`RobustEstimate`): robust success, the point estimate reaching ``p*`` (which every
-    ``accept`` decision implies); ``stop_score`` does not apply, as failed samples lower the mean score of any
-    grasp with ``p < 1``."""
+    ``robust`` (a :class:`RobustEstimate`): a *confident* robust success, the ``accept`` decision (the Wilson
+    lower bound reaches ``p*``: with the defaults, no failure in at least 35 samples). Stopping on
+    the point estimate alone ends searches on grasps whose true ``p`` is just below ``p*`` as often as just above
+    it: in a 300-object run 5 of 11 DQN searches stopped on grasps holding 72–88 % of 50 fresh samples. A
+    search that never reaches it spends its budget and returns its best grasp, as under ``paper``.
+    ``stop_score`` does not apply under ``robust``."""
     if isinstance(result, RobustEstimate):
-        return result.success
+        return _confident(result)
     return result.success and result.score >= stop_score
+
+
+def _confident(result: Result) -> bool:
+    return isinstance(result, RobustEstimate) and result.decision is Decision.ACCEPT
