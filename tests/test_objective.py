@@ -25,7 +25,13 @@ from grasprefine.refinement import (
     rank,
 )
 from grasprefine.refinement.centre import centre
-from grasprefine.robust import CONFIRMATION_FIRST_SAMPLE, VERIFICATION_FIRST_SAMPLE, RobustConfig, estimate_robust
+from grasprefine.robust import (
+    CONFIRMATION_FIRST_SAMPLE,
+    VERIFICATION_FIRST_SAMPLE,
+    RobustConfig,
+    confirmation_first_sample,
+    estimate_robust,
+)
 from grasprefine.sim import GraspSimulator
 from grasprefine.store import CandidateRow, RefinementRow, VerificationTrialRow
 from grasprefine.types import GraspRect
@@ -45,7 +51,11 @@ RECORDED_EVALUATION = "aa640bf40736703f"
 """Digest of ``evaluate_object("urdfs:0").to_dict()`` (timings dropped), recorded before the objective existed."""
 
 SMALL = RobustConfig(max_samples=10, min_samples=5, batch=5, verify_samples=10, centre_budget=30, centre_samples=5)
-"""A cheap robust estimator for the tests of bookkeeping (the bar test uses the defaults)."""
+"""A cheap robust estimator for the tests of bookkeeping (the bar test uses the defaults); with ``p* = 0.9`` its
+10 samples never give an ``accept``, so a search under it never meets the stop rule."""
+REACHABLE = dataclasses.replace(SMALL, target_p=0.7, centre_budget=60)
+"""SMALL with ``p* = 0.7``: 10 successes of 10 are an ``accept`` (Wilson lower bound 0.72), so searches stop and
+centre."""
 
 
 def _digest(payload: dict) -> str:
@@ -89,7 +99,8 @@ def test_robust_session_charges_simulated_samples_and_revisits_are_free(bar):
     good = GraspRect(320, 240, 90, 50)
     first = session.evaluate(good)
     search = estimate_robust(bar, good, SMALL)  # a robust success on the search's samples: confirmed
-    assert search.success and first.result == estimate_robust(bar, good, SMALL, 0, CONFIRMATION_FIRST_SAMPLE)
+    block = confirmation_first_sample(good, SMALL.max_samples)
+    assert search.success and first.result == estimate_robust(bar, good, SMALL, 0, block)
     assert not first.cached and session.trials_used == search.samples + first.result.samples
     again = session.evaluate(good)
     assert again.cached and again.result is first.result and session.trials_used == first.trials_used
@@ -104,23 +115,35 @@ def test_robust_session_charges_simulated_samples_and_revisits_are_free(bar):
 
 def test_a_grasp_lucky_on_the_search_samples_fails_its_confirmation(bar, monkeypatch):
     # Stand-in estimates: every grasp succeeds on the search's samples (0 …) and fails on fresh ones.
-    real = estimate_robust(bar, GraspRect(320, 240, 90, 50), SMALL)
+    real = estimate_robust(bar, GraspRect(320, 240, 90, 50), REACHABLE)
     lucky, unlucky = real.trials, tuple(dataclasses.replace(t, success=False, score=-1.0) for t in real.trials)
+    assert real.decision == "accept"  # the lucky samples alone would meet the stop rule
 
     def stand_in(sim, rect, config, seed, sample_offset=0, **_):
         trials = lucky if sample_offset == 0 else unlucky
         return dataclasses.replace(real, rect=rect, first_sample=sample_offset, trials=trials, simulated=len(trials))
 
     monkeypatch.setattr("grasprefine.refinement.session.estimate_robust", stand_in)
-    session = RefinementSession(bar, DEFAULT_START, budget=200, objective=Objective.ROBUST, robust=SMALL)
-    evaluations = [session.evaluate(GraspRect(320 + dx, 240, 90, 50)) for dx in range(3)]
-    blocks = [e.result.first_sample for e in evaluations]
-    assert blocks == [CONFIRMATION_FIRST_SAMPLE + j * SMALL.max_samples for j in range(3)]  # a fresh block each
+    session = RefinementSession(bar, DEFAULT_START, budget=200, objective=Objective.ROBUST, robust=REACHABLE)
+    rects = [GraspRect(320 + dx, 240, 90, 50) for dx in range(3)]
+    blocks = [session.evaluate(rect).result.first_sample for rect in rects]
+    assert blocks == [confirmation_first_sample(rect, REACHABLE.max_samples) for rect in rects]
+    assert len(set(blocks)) == 3 and min(blocks) >= CONFIRMATION_FIRST_SAMPLE  # each grasp its own fresh block
     assert not session.solved and session.trials_to_first_success is None and session.trials_used == 60
-    unconfirmed = dataclasses.replace(SMALL, confirm=False)
+    again = session.evaluate(rects[0])  # a revisit: the stored confirmation, nothing drawn
+    assert again.cached and not again.result.success and session.confirmations == 3 and session.trials_used == 60
+    unconfirmed = dataclasses.replace(REACHABLE, confirm=False)
     session = RefinementSession(bar, DEFAULT_START, budget=200, objective=Objective.ROBUST, robust=unconfirmed)
-    unconfirmed_result = session.evaluate(DEFAULT_START).result
-    assert unconfirmed_result.success and unconfirmed_result.first_sample == 0 and session.trials_used == 10
+    assert session.evaluate(rects[0]).result.first_sample == 0 and session.solved and session.trials_used == 10
+
+
+def test_a_grasps_confirmation_block_is_its_own_whenever_it_is_asked_for():
+    rect = GraspRect(320.25, 240.0, 90.0, 50.0)
+    assert confirmation_first_sample(rect, 50) == confirmation_first_sample(GraspRect(320.25, 240, 90, 50), 50)
+    blocks = {confirmation_first_sample(GraspRect(320 + 0.5 * i, 240, 90, 50), 50) for i in range(100)}
+    assert len(blocks) == 100 and all(
+        b >= CONFIRMATION_FIRST_SAMPLE and (b - CONFIRMATION_FIRST_SAMPLE) % 50 == 0 for b in blocks
+    )
 
 
 def test_robust_stop_rule_is_a_confident_robust_success_whatever_the_stop_score(bar):
@@ -135,28 +158,44 @@ def test_robust_stop_rule_is_a_confident_robust_success_whatever_the_stop_score(
     assert rank(confident) > rank(perfect_but_short)  # a confident success first, whatever the mean scores
 
 
-def test_centre_phase_never_lowers_the_grasp_and_keeps_to_its_budget(bar):
-    session = RefinementSession(bar, DEFAULT_START, budget=200, objective=Objective.ROBUST, robust=SMALL)
+def test_centre_phase_climbs_on_fixed_samples_keeps_to_its_budget_and_confirms_where_it_ends(bar):
+    session = RefinementSession(bar, DEFAULT_START, budget=200, objective=Objective.ROBUST, robust=REACHABLE)
     session.evaluate(GraspRect(320, 247, 72, 44))  # near the edge of the success region
     result = centre(session)
-    assert result.trials_used <= SMALL.centre_budget
-    assert (result.best.successes, result.best.mean_score) >= (result.start.successes, result.start.mean_score)
-    assert result.best.samples == result.start.samples == SMALL.centre_samples
-    assert (result.moves == 0) == (result.best.rect == result.start.rect)
+    assert result.trials_used <= REACHABLE.centre_budget
+    assert (result.climbed.successes, result.climbed.mean_score) >= (result.start.successes, result.start.mean_score)
+    assert result.climbed.samples == result.start.samples == REACHABLE.centre_samples
+    assert (result.moves == 0) == (result.climbed.rect == result.start.rect)
+    if result.moves:
+        assert result.confirmation.first_sample == confirmation_first_sample(result.climbed.rect, 10)
+        kept = meets_stop(result.confirmation, session.stop_score)
+        assert result.best is (result.confirmation if kept else session.best)
+        assert result.kept_moves == (result.moves if kept else 0)
+    else:
+        assert result.confirmation is None and result.best is session.best
 
 
 @pytest.mark.parametrize("name", ["cem", "random"])
 def test_robust_refinement_is_deterministic_by_seed(bar, name):
     def run() -> dict:
-        session = RefinementSession(bar, DEFAULT_START, budget=300, objective=Objective.ROBUST, robust=SMALL)
+        session = RefinementSession(bar, DEFAULT_START, budget=300, objective=Objective.ROBUST, robust=REACHABLE)
         result = run_refiner(make_refiner(name), session, seed=3).to_dict()
         result.pop("wall_s")
         return result
 
     first = run()
     assert first == run()
-    assert first["objective"] == "robust" and first["robust_verification"]["samples"] == SMALL.verify_samples
-    assert first["trials_used"] <= 300 and first["centre_trials_used"] <= SMALL.centre_budget
+    assert first["objective"] == "robust" and first["robust_verification"]["samples"] == REACHABLE.verify_samples
+    assert first["trials_used"] <= 300 and first["centre_trials_used"] <= REACHABLE.centre_budget
+
+
+def test_a_robust_refinement_that_meets_the_stop_rule_is_centred_and_verified_on_fresh_samples(bar):
+    session = RefinementSession(bar, DEFAULT_START, budget=600, objective=Objective.ROBUST, robust=REACHABLE)
+    result = run_refiner(make_refiner("cem"), session, seed=3)
+    assert result.solved and meets_stop(result.best_result, session.stop_score)  # the returned grasp is confident
+    assert 0 < result.centre_trials_used <= REACHABLE.centre_budget and result.trials_used <= 600
+    assert result.best_result.first_sample == confirmation_first_sample(result.best, REACHABLE.max_samples)
+    assert result.verification.first_sample == VERIFICATION_FIRST_SAMPLE and result.verified_success
 
 
 @pytest.mark.slow

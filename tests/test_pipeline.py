@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import os
 import signal
 import sqlite3
@@ -21,9 +22,12 @@ from grasprefine.pipeline import RunConfig, RunFolderError, dataset_objects, loa
 from grasprefine.pipeline.executors import LocalExecutor
 from grasprefine.pipeline.tasks import process_object
 from grasprefine.report import RunSummary, wilson_interval
+from grasprefine.robust import RobustConfig
 from grasprefine.store import ObjectRow, RefinementErrorRow, RefinementRow, ResultStore
 
 SMALL = {"objects": 3, "refiners": ("dqn", "cem"), "refine": "failed", "budget": 60}
+CHEAP = RobustConfig(max_samples=30)
+"""Robust settings whose estimate and confirmation fit SMALL's budget (2 × 30 samples)."""
 
 
 def _content(run_dir: Path) -> dict:
@@ -70,7 +74,7 @@ def test_rerun_skips_finished_objects_and_refuses_other_settings(tmp_path):
     with pytest.raises(ValueError, match="other settings"):
         run_experiment(RunConfig(**{**SMALL, "objects": 2, "budget": 99}), tmp_path, workers=1, report=False)
     with pytest.raises(ValueError, match="other settings"):  # another objective is another setting
-        robust = RunConfig(**{**SMALL, "objects": 2, "refiners": ("cem",), "objective": "robust"})
+        robust = RunConfig(**{**SMALL, "objects": 2, "refiners": ("cem",), "objective": "robust", "robust": CHEAP})
         run_experiment(robust, tmp_path, workers=1, report=False)
 
 
@@ -252,3 +256,16 @@ def test_progress_line_gives_the_robust_success_under_the_robust_objective():
     paper = ObjectRecord("a", 0, ObjectClass.GRASPABLE, candidates=[candidate(None)])
     assert summary_line(robust) == "a: graspable, 2/2 candidates succeed in all N trials, best robust success p = 0.90"
     assert summary_line(paper) == "a: graspable, 1/1 candidates succeed"
+
+
+def test_a_run_stored_before_a_setting_existed_resumes_with_its_default(tmp_path):
+    config = RunConfig(**{**SMALL, "objects": 1, "refiners": ("cem",)})
+    run_experiment(config, tmp_path, workers=1, echo=lambda _: None, report=False)
+    store = ResultStore(tmp_path / "results.sqlite")
+    saved = json.loads(store.meta("config"))
+    del saved["robust"]["confirm"]  # as an older version wrote it
+    store.set_meta("config", json.dumps(saved, sort_keys=True))
+    store.close()
+    messages = []
+    run_experiment(config, tmp_path, workers=1, echo=messages.append, report=False)
+    assert "already stored" in messages[0]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 from dataclasses import dataclass
@@ -220,5 +221,6 @@ class RidgeSession:
 def test_hill_climbing_restarts_around_its_best_grasp_and_crosses_a_dip():
     # Restarts within ±12 px of the start would climb back to the local peak at +20 px for ever.
     session = RidgeSession()
-    HillClimbRefiner().search(session, np.random.default_rng(0), EpisodeLog())
-    assert session.solved and session.best.rect.x - session.start.x >= 30
+    with contextlib.suppress(BudgetExhaustedError):  # the search's end when it never crosses
+        HillClimbRefiner().search(session, np.random.default_rng(0), EpisodeLog())
+    assert session.solved and session.best.rect.x - session.start.x >= 30, f"stuck at {session.best.rect}"

@@ -17,6 +17,7 @@ never used by a search. ``docs/robust.md`` explains the rule and its costs.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
 from collections.abc import Sequence
@@ -38,8 +39,10 @@ CHECK_FIRST_SAMPLE = 2_000_000
 """The ``robustness`` check of a ``robust`` run numbers its samples from here on, so that it never scores a
 grasp on the samples its search or its verification chose it on."""
 CONFIRMATION_FIRST_SAMPLE = 3_000_000
-"""A search's confirmations (:attr:`RobustConfig.confirm`) number their samples from here on, ``max_samples``
-per confirmation: the ``j``-th of a session starts at ``CONFIRMATION_FIRST_SAMPLE + j * max_samples``."""
+"""Confirmations (:attr:`RobustConfig.confirm`) number their samples from here on: a grasp's own block of
+``max_samples`` (:func:`confirmation_first_sample`)."""
+CONFIRMATION_BLOCKS = 2**32
+"""Confirmation blocks a grasp's key is hashed into."""
 
 
 class Decision(StrEnum):
@@ -78,10 +81,10 @@ class RobustConfig:
         centre_samples: the fixed number of samples (the first ones, so mostly cached) of each estimate of the
             centre phase, so that its estimates are comparable.
         confirm: in a refinement, a grasp that is a robust success on the search's samples is estimated again on
-            a fresh block of samples (from :data:`CONFIRMATION_FIRST_SAMPLE`), and that estimate is the one the
-            search sees (success, reward, stop rule). A search compares hundreds of grasps on the same samples
-            and, without it, stops on one that was lucky on them: in a 300-object run, 5 of 11 DQN grasps that
-            met the stop rule held in only 72–88 % of 50 fresh samples.
+            its own block of fresh samples (:func:`confirmation_first_sample`), and that estimate is the one the
+            search sees (success, reward, stop rule); the grasp the centre phase ends on is confirmed the same
+            way. A search compares hundreds of grasps on the same samples and would otherwise stop on one that
+            was lucky on them (``docs/refinement.md``).
         uncertainty: what a sample perturbs.
     """
 
@@ -278,6 +281,15 @@ def estimate_robust(
         if sequential and config.decide(sum(t.success for t in trials), len(trials)) != Decision.UNDECIDED:
             break
     return RobustEstimate(rect, world, sample_offset, tuple(trials), config, simulated)
+
+
+def confirmation_first_sample(rect: GraspRect, max_samples: int) -> int:
+    """The first sample of ``rect``'s confirmation block: one of :data:`CONFIRMATION_BLOCKS` blocks of
+    ``max_samples`` from :data:`CONFIRMATION_FIRST_SAMPLE` on, chosen by a hash of the rectangle at full
+    precision, so that a grasp's confirmation is the same whenever and by whichever search it is asked for,
+    and different grasps meet (almost always) different samples."""
+    digest = hashlib.sha256(json.dumps([repr(v) for v in rect.as_tuple()]).encode()).digest()
+    return CONFIRMATION_FIRST_SAMPLE + int.from_bytes(digest[:4], "big") % CONFIRMATION_BLOCKS * max_samples
 
 
 def verify_robust(

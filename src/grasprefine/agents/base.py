@@ -42,10 +42,11 @@ class RefinementResult:
         object: the object specification.
         start: the start grasp ``s_init`` and its evaluation.
         start_result: the start grasp's N-trial result (``robust``: its robust estimate).
-        best: the best grasp found (a successful one before any that is not; then mean score), after the
-            centre phase under ``robust``.
-        best_result: its N-trial result during the search (``robust``: its estimate, over the centre phase's
-            fixed samples when that phase ran).
+        best: the best grasp found (by :func:`~grasprefine.refinement.rank`: a successful one before any that
+            is not, under ``robust`` then a confident one, then mean score), after the centre phase under
+            ``robust``.
+        best_result: its N-trial result during the search (``robust``: its estimate; its confirmation when it
+            was confirmed, over the centre phase's fixed samples when that phase moved it without ``confirm``).
         solved: whether the search's best grasp met the stop criterion.
         trials_used: simulated trials spent by the search (the budget's unit; cache hits are free).
         trials_to_first_success: trials spent when a grasp first succeeded (None: never).
@@ -60,7 +61,8 @@ class RefinementResult:
             under ``robust`` its estimate over ``verify_samples`` fresh uncertainty samples.
         objective: the objective of the search (``paper`` or ``robust``).
         centre_trials_used: samples simulated by the centre phase (``robust``; outside ``trials_used``).
-        centre_moves: moves the centre phase took.
+        centre_moves: moves the centre phase took and kept (0 when the grasp it climbed to failed its
+            confirmation and the search's grasp was kept).
     """
 
     refiner: str
@@ -203,5 +205,5 @@ def run_refiner(refiner: Refiner, session: RefinementSession, seed: int = 0, ver
         verification=verification,
         objective=session.objective,
         centre_trials_used=0 if centred is None else centred.trials_used,
-        centre_moves=0 if centred is None else centred.moves,
+        centre_moves=0 if centred is None else centred.kept_moves,
     )

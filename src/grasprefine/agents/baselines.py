@@ -70,8 +70,8 @@ class HillClimbConfig:
     Restarting around the best grasp rather than ``s_init`` (an iterated local search) lets the climb go on
     from where it got to: under the ``robust`` objective a climb often stalls on a grasp whose 10-sample
     estimate was lucky, and restarts around ``s_init`` never leave the start's neighbourhood (on the bar from
-    15 px and 30° off, none of 1055 estimates in 9000 samples was a robust success; around the best, two seeds
-    were verified 50/50 after 4280 and 2475 samples).
+    15 px and 30° off, with restarts around ``s_init`` none of 1055 estimates in 9000 samples was a robust
+    success; restarting around the best, its refined grasp holds on 50 fresh samples, ``tests/test_objective.py``).
 
     Attributes:
         restart_radius: restarts are drawn uniformly within ± these lattice units of the best grasp so far
@@ -109,11 +109,11 @@ class HillClimbRefiner:
             top = max(range(len(MOVES)), key=lambda i: rank(evaluations[i].result))
             if rank(evaluations[top].result) > rank(current_result):
                 current, current_result = neighbours[top], evaluations[top].result
-                if rank(current_result) > rank(best_result):
-                    best_offsets, best_result = current, current_result
             else:
                 current = lattice.clip(best_offsets + rng.integers(-radius, radius + 1))
                 current_result = session.evaluate(lattice.rect(current)).result
+            if rank(current_result) > rank(best_result):
+                best_offsets, best_result = current, current_result
 
 
 @dataclass(frozen=True)

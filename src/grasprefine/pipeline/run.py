@@ -159,7 +159,7 @@ def run_experiment(
     try:
         settings = json.dumps(config.to_dict(), sort_keys=True)
         saved = store.meta("config")
-        if saved is not None and saved != settings:
+        if saved is not None and _settings_of(saved) != settings:
             raise ValueError(f"{out} holds a run with other settings; resume it with its own, or use a new --out")
         store.set_meta("config", settings)
         (out / CONFIG_FILE).write_text(json.dumps(config.to_dict(), indent=2) + "\n")
@@ -197,3 +197,12 @@ def run_experiment(
 
         write_report(out)
     return out / RESULTS_FILE
+
+
+def _settings_of(saved: str) -> str | None:
+    """A stored run's settings as the current :class:`RunConfig` writes them (settings added since it was made at
+    their defaults), so that a run made by an older version resumes; None when they no longer load."""
+    try:
+        return json.dumps(config_from_dict(json.loads(saved)).to_dict(), sort_keys=True)
+    except (ValueError, TypeError):
+        return None

@@ -22,11 +22,11 @@ from grasprefine.refinement.cache import ResultCache, cache_key
 from grasprefine.refinement.lattice import GraspLattice
 from grasprefine.refinement.objective import Objective
 from grasprefine.robust import (
-    CONFIRMATION_FIRST_SAMPLE,
     Decision,
     RobustConfig,
     RobustEstimate,
     SampleCache,
+    confirmation_first_sample,
     estimate_robust,
 )
 from grasprefine.sim import GraspSimulator
@@ -66,14 +66,13 @@ class RefinementSession:
         seed: seed of the trial perturbations.
         budget: most simulated trials allowed (None: unlimited).
         stop_score: under ``paper``, a grasp that succeeds in all trials with a mean score at least this solves
-            the session (under ``robust`` a robust success does, see :func:`meets_stop`).
+            the session (under ``robust`` a confident robust success does, see :func:`meets_stop`).
         cache: the result cache (shared between sessions of one object to reuse results).
         workers: threads for the N trials of one grasp, or the samples of one batch (None: one per core).
         objective: how a grasp is judged (:class:`Objective`).
         robust: the robust estimator's settings (``robust`` objective).
         samples: the uncertainty-sample cache of the robust estimates (cached samples are free).
-        confirmations: confirmations drawn so far (``robust`` with ``confirm``); the next one's block of fresh
-            samples starts at ``CONFIRMATION_FIRST_SAMPLE + confirmations * max_samples``.
+        confirmations: confirmation estimates made so far (``robust`` with ``confirm``; :meth:`confirmation`).
     """
 
     simulator: GraspSimulator
@@ -166,15 +165,21 @@ class RefinementSession:
         )
         simulated = estimate.simulated
         if estimate.success and self.robust.confirm:
-            first = CONFIRMATION_FIRST_SAMPLE + self.confirmations * self.robust.max_samples
-            estimate = estimate_robust(
-                self.simulator, rect, self.robust, self.seed, first, cache=self.samples, workers=self.workers
-            )
-            self.confirmations += 1
+            estimate = self.confirmation(rect)
             simulated += estimate.simulated
         self._estimates[key] = estimate
         self.trials_used += simulated
         return self._record(estimate, cached=simulated == 0)
+
+    def confirmation(self, rect: GraspRect) -> RobustEstimate:
+        """The sequential estimate of ``rect`` on its confirmation block (fresh samples, the same whoever asks),
+        through the session's sample cache; counted in :attr:`confirmations`, not charged to the budget nor
+        recorded (the caller accounts for ``simulated``)."""
+        self.confirmations += 1
+        first = confirmation_first_sample(rect, self.robust.max_samples)
+        return estimate_robust(
+            self.simulator, rect, self.robust, self.seed, first, cache=self.samples, workers=self.workers
+        )
 
     def fixed_estimate(self, rect: GraspRect, samples: int) -> RobustEstimate:
         """The robust estimate of ``rect`` over exactly the first ``samples`` samples (all drawn, comparable
