@@ -65,8 +65,9 @@ class RobustConfig:
     below it, and otherwise go on up to ``max_samples`` (``undecided``). Whatever the stop, the grasp is a
     robust success when the point estimate ``successes / samples`` is at least ``target_p``; an early stop
     never contradicts that (the interval contains the estimate). With the defaults, a grasp of true ``p``
-    0.8 is accepted 4.6 % of the time, 0.9: 60 %, 0.95: 95 %, 0.98: 99.9 %; a miss costs 10 samples, a
-    perfect grasp 35 (``benchmarks/robust_cost.py``).
+    0.8 is judged a robust success 4.6 % of the time, 0.9: 60 %, 0.95: 95 %, 0.98: 99.9 %; a miss costs 10
+    samples, a perfect grasp 35 (``benchmarks/robust_cost.py``). An ``accept`` (what a refinement's stop rule
+    asks) needs no failure in at least 35 samples: probability ``p**35`` (0.95: 17 %, 0.98: 49 %).
 
     Attributes:
         target_p: ``p*``, the robust success a grasp must reach (0.9: nine in ten uncertain executions hold).

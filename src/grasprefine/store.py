@@ -228,10 +228,11 @@ class RefinementRow(Row):
 
     ``solved``: the search met the stop rule; ``verified_success``: the best grasp succeeded in N fresh trials;
     ``trials_to_first_success``: simulated trials until the search first found a grasp succeeding in all N
-    trials (None: never); ``wall_s`` in seconds; ``episode_rewards`` the average reward of each episode;
-    ``episode_series`` any other per-episode series of the refiner, by name; ``objective`` the objective of the
-    search; ``centre_trials_used`` the samples of the centre phase (``robust``); ``verify_*`` the robust
-    verification: fresh samples, successes, p and its Wilson interval (None under ``paper``).
+    trials (``robust``: a robust success, on its confirmation samples when confirmed; None: never); ``wall_s``
+    in seconds; ``episode_rewards`` the average reward of each episode; ``episode_series`` any other
+    per-episode series of the refiner, by name; ``objective`` the objective of the search;
+    ``centre_trials_used`` the samples of the centre phase (``robust``); ``verify_*`` the robust verification:
+    fresh samples, successes, p and its Wilson interval (None under ``paper``).
     """
 
     table: ClassVar[str] = "refinements"

@@ -20,7 +20,8 @@ Two points the paper leaves open, as settings:
   0.975 after 25 episodes, i.e. a random walk; per step it reaches ≈ 0.05 after 3000 steps, so the agent does
   exploit what it learnt. Default: ``"step"``.
 * stopping: the paper breaks an episode when "r = 1"; a continuous score never equals 1, so an episode ends
-  when the grasp succeeds in all trials with mean score ≥ ``stop_score`` (the session's rule). With
+  when the grasp succeeds in all trials with mean score ≥ ``stop_score`` (the session's rule; under the
+  ``robust`` objective a confident robust success). With
   ``early_stop`` (default) the whole refinement then ends, as soon as a grasp is refined; set it to False to
   train all 25 episodes as the paper does.
 """

@@ -5,8 +5,10 @@
   ``Dict`` of that relative ``state`` and the ``crop`` of the overhead depth image aligned to the current grasp
   (:func:`grasprefine.learning.crop.grasp_crop`: heights above the table in metres, closing axis along the rows).
 * Actions: ``Discrete(9)``, the paper's Table I (:class:`grasprefine.refinement.Action`).
-* Reward: the mean score (paper eq. 1) over the N seeded trials of the new grasp.
-* Termination: the new grasp succeeds in all trials with a mean score ≥ ``stop_score``. The paper stops at
+* Reward: the mean score (paper eq. 1) over the N seeded trials of the new grasp (``robust`` objective: over
+  its uncertainty samples, those of its confirmation when it was confirmed; ``docs/refinement.md``).
+* Termination: the new grasp meets the session's stop rule (:func:`~grasprefine.refinement.meets_stop`): under
+  ``paper`` it succeeds in all trials with a mean score ≥ ``stop_score``. The paper stops at
   "r = 1", the limit of this rule that a continuous score never reaches exactly; the default 0.95 means a mean
   rotation of at most 9°, inside the ``lifted_stable`` band (≤ 10°).
 * Truncation: after :data:`~grasprefine.EPISODE_STEPS` (120) steps, by the ``TimeLimit`` of the registration;
@@ -14,10 +16,10 @@
   ``info[BUDGET_EXHAUSTED]`` is True (False on every other step).
 * ``info``: the grasp, success, per-trial outcomes and scores, the budget flag. Cache and budget counters live on
   ``env.unwrapped.session`` (they depend on what ran before, so they stay out of ``info``).
-* Randomness: none of its own. The reward of a grasp is the mean over N trials whose perturbations are fixed
-  by ``seed`` (part of the task, like the object and ``s_init``), which is what makes states cacheable and
-  refiners comparable; ``reset(seed=...)`` seeds ``self.np_random`` as Gymnasium requires, and the episode
-  is the same for every seed.
+* Randomness: none of its own. The reward of a grasp is the mean over N trials (or uncertainty samples) whose
+  perturbations are fixed by ``seed`` and the grasp (part of the task, like the object and ``s_init``), which
+  is what makes states cacheable and refiners comparable; ``reset(seed=...)`` seeds ``self.np_random`` as
+  Gymnasium requires, and the episode is the same for every seed.
 """
 
 from __future__ import annotations

@@ -75,12 +75,22 @@ def _sections(summary: RunSummary) -> list[tuple[str, str, Table]]:
         f"(cache hits free), refiners {', '.join(summary.refiners) or '–'}; objects refined: {refined}. "
         + summary.denominator_note()
     )
+    if config.objective == "robust":
+        first, stop = (
+            "a robust success (on its confirmation samples)",
+            "the stop rule ends a search at a confident robust success (the accept decision of its confirmation: "
+            f"Wilson lower bound at least p* = {config.robust.target_p})",
+        )
+    else:
+        first = "a grasp succeeding in all N trials"
+        stop = (
+            "the stop rule ends a search at a grasp succeeding in all trials with a mean score of at least "
+            f"{config.stop_score}"
+        )
     comparison = (
-        "Trials to the first success count the simulated trials until the search first found a grasp succeeding "
-        "in all N trials, over the refinements whose best grasp was then verified; the others are counted as "
-        "censored (no verified success within the budget). Trials used count every simulated trial of the "
-        "search; the stop rule ends a search at a grasp succeeding in all trials with a mean score of at least "
-        f"{config.stop_score}."
+        f"Trials to the first success count the simulated trials until the search first found {first}, over the "
+        "refinements whose best grasp was then verified; the others are counted as censored (no verified success "
+        f"within the budget). Trials used count every simulated trial of the search; {stop}."
     )
     return [
         ("Summary", intro, summary.paper_table()),
