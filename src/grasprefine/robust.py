@@ -71,7 +71,9 @@ class RobustConfig:
 
     Attributes:
         target_p: ``p*``, the robust success a grasp must reach (0.9: nine in ten uncertain executions hold).
-        max_samples: ``K``, the most samples of one estimate.
+        max_samples: ``K``, the most samples of one estimate. Below 35 (at the default ``target_p`` and
+            ``confidence``) no estimate can end in ``accept``, so a refinement never meets its stop rule and
+            spends its whole budget.
         min_samples: no decision before this many samples (a single unlucky first batch of 5 would reject a
             grasp of p = 0.95 2 % of the time).
         batch: samples drawn between two looks at the interval (they run in parallel threads).
