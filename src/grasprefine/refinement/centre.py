@@ -74,8 +74,7 @@ def centre(session: RefinementSession) -> CentreResult:
             offsets = lattice.step(current_offsets, int(action))
             if tuple(offsets) in seen:
                 continue
-            if used + samples + reserve > budget:
-                improved = False
+            if used + samples + reserve > budget:  # improved is still False: the climb ends
                 break
             seen.add(tuple(offsets))
             estimate = session.fixed_estimate(lattice.rect(offsets), samples)
