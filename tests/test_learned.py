@@ -123,6 +123,28 @@ def test_refiner_keeps_the_budget_is_deterministic_and_warns_under_other_physics
         refine(LearnedRefiner(dataclasses.replace(config, model_path=str(other))))
 
 
+def test_refiner_scores_with_its_own_torch_threads_and_restores_the_setting(bar_sim, monkeypatch):
+    refiner = LearnedRefiner(LearnedConfig(torch_threads=1))
+    predict, threads_seen = refiner.model.net.predict, []
+
+    def recording_predict(*args, **kwargs):
+        threads_seen.append(torch.get_num_threads())
+        return predict(*args, **kwargs)
+
+    monkeypatch.setattr(refiner.model.net, "predict", recording_predict)
+    previous = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        session = RefinementSession(bar_sim, DEFAULT_START, trials=1, seed=0, budget=3, stop_score=1.01)
+        run_refiner(refiner, session, seed=0, verify=False)
+        assert threads_seen and set(threads_seen) == {1}
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(previous)
+    with pytest.raises(ValueError, match="torch_threads"):
+        LearnedConfig(torch_threads=0)
+
+
 def test_registry_entry():
     entry = REFINERS["learned"]
     assert entry.refiner is LearnedRefiner and entry.config is LearnedConfig

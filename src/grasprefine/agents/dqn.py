@@ -39,6 +39,7 @@ from torch import nn
 
 from grasprefine import EPISODE_STEPS
 from grasprefine.agents.base import EpisodeLog
+from grasprefine.agents.threads import torch_threads
 from grasprefine.envs import BUDGET_EXHAUSTED, EnvConfig, GraspRefineEnv
 from grasprefine.refinement import N_ACTIONS, RefinementSession
 
@@ -261,13 +262,9 @@ class DQNRefiner:
         training ends once the session is solved.
         """
         config = self.config
-        previous_threads = torch.get_num_threads()
-        torch.set_num_threads(config.torch_threads)
-        try:
+        with torch_threads(config.torch_threads):
             with torch.random.fork_rng(devices=[]):
                 torch.manual_seed(int(rng.integers(2**31)))
                 q_network = QNetwork(config.hidden)
             env = GraspRefineEnv(session=session, config=EnvConfig(observation="relative"))
             train(env, DQNLearner(config, q_network), rng, log)
-        finally:
-            torch.set_num_threads(previous_threads)

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from grasprefine.agents.base import EpisodeLog
+from grasprefine.agents.threads import torch_threads
 from grasprefine.refinement import STEP, GraspLattice, RefinementSession
 from grasprefine.types import GraspRect, GraspResult, wrap_angle_deg
 
@@ -51,6 +52,8 @@ class LearnedConfig:
         min_separation: proposals closer than this (in kernel units) to a simulated grasp are not simulated.
         score_weight: weight of the predicted mean score in the ranking, beside the success probability.
         early_stop: stop once a grasp meets the stop rule.
+        torch_threads: PyTorch CPU threads while the network scores proposals (1: with one worker per core,
+            more threads per process contend for the cores and slow every worker; see docs/benchmarks.md).
     """
 
     model_path: str | None = None
@@ -65,6 +68,14 @@ class LearnedConfig:
     min_separation: float = 0.5
     score_weight: float = 0.1
     early_stop: bool = True
+    torch_threads: int = 1
+
+    def __post_init__(self) -> None:
+        if self.proposals < 1 or self.per_iteration < 1 or self.torch_threads < 1:
+            raise ValueError(
+                f"proposals, per_iteration and torch_threads must be at least 1, got {self.proposals}, "
+                f"{self.per_iteration}, {self.torch_threads}"
+            )
 
 
 class LearnedRefiner:
@@ -93,6 +104,11 @@ class LearnedRefiner:
 
     def search(self, session: RefinementSession, rng: np.random.Generator, log: EpisodeLog) -> None:
         """Propose, simulate the best, correct, repeat until solved or the budget is spent (see :class:`Refiner`)."""
+        with torch_threads(self.config.torch_threads):
+            self._search(session, rng)
+
+    def _search(self, session: RefinementSession, rng: np.random.Generator) -> None:
+        """The search of :meth:`search`, under its thread setting."""
         from grasprefine.learning.crop import grasp_crops, opening_m
 
         config, model, sim = self.config, self.model, session.simulator
