@@ -158,6 +158,15 @@ def test_config_from_toml_with_overrides(tmp_path):
     path.write_text("[sim.gripper]\ngrip_strength = 1\n")
     with pytest.raises(ValueError, match=r"sim\.gripper\.grip_strength"):
         load_config(path)
+    path.write_text("[robust]\ntarget_p = 2\n")
+    with pytest.raises(ValueError, match=r"^\[robust\] target_p must be in \(0, 1\], got 2$"):
+        load_config(path)
+    path.write_text('[learned]\ntorch_threads = "two"\n')
+    with pytest.raises(ValueError, match=r"^learned\.torch_threads must be an integer, got 'two'$"):
+        load_config(path)
+    path.write_text("[robust]\ntarget_p = 1\nconfirm = 1\n")  # an integer is a number, not a bool
+    with pytest.raises(ValueError, match=r"^robust\.confirm must be true or false, got 1$"):
+        load_config(path)
     with pytest.raises(ValueError, match="unknown refiner"):
         RunConfig(refiners=("dqn", "ppo"))
 

@@ -123,7 +123,8 @@ class RunConfig:
 
 
 def build(cls: type, values: dict[str, Any], where: str = "") -> Any:
-    """Instantiate dataclass ``cls`` from nested ``values``; unknown keys are errors naming their place."""
+    """Instantiate dataclass ``cls`` from nested ``values``; unknown keys and bad values are errors (ValueError)
+    naming their place: the key, or the section (``[robust]``) whose dataclass refuses them."""
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(values) - names)
@@ -137,8 +138,32 @@ def build(cls: type, values: dict[str, Any], where: str = "") -> Any:
         elif isinstance(value, list) and _is_tuple(hint):
             kwargs[key] = tuple(value)
         else:
+            _check_type(value, hint, where + key)
             kwargs[key] = value
-    return cls(**kwargs)
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as error:  # a bad value, or one of the wrong type (a string for a number)
+        section = f"[{where.removesuffix('.')}] " if where else ""
+        raise ValueError(f"{section}{error}") from error
+
+
+SCALARS: dict[type, tuple[tuple[type, ...], str]] = {
+    bool: ((bool,), "true or false"),
+    int: ((int,), "an integer"),
+    float: ((int, float), "a number"),
+    str: ((str,), "a string"),
+}
+"""Per scalar setting type: the value types it accepts (an integer is a float setting's value too) and their
+name in an error."""
+
+
+def _check_type(value: Any, hint: Any, name: str) -> None:
+    """A ValueError naming setting ``name`` when ``value`` is not of its scalar type (other hints: not checked)."""
+    if hint not in SCALARS:
+        return
+    accepted, description = SCALARS[hint]
+    if not isinstance(value, accepted) or (isinstance(value, bool) and hint is not bool):
+        raise ValueError(f"{name} must be {description}, got {value!r}")
 
 
 def _is_tuple(hint: Any) -> bool:
