@@ -6,9 +6,11 @@ The failed candidates of ``benchmarks/refiners.py`` (the first ``--candidates``)
 refiner (the shipped model) without early stop, so that every refinement spends its whole budget of
 ``--budget`` trials, in ``--workers`` processes, once per entry of ``--threads``
 (``LearnedConfig.torch_threads``); the settings alternate, ``--repeats`` rounds, so that a change in the
-machine's load falls on all of them alike. Prints per setting the median wall time per evaluation (a
-refinement's wall over its simulated evaluations: the network's scoring of the proposals and the simulation),
-the median wall of a round, and whether the refined grasps equal those of the first setting.
+machine's load falls on all of them alike, after a short warm-up round (worker start-up, imports) that is not
+counted. Prints per setting the median wall time per evaluation (a refinement's wall over its evaluations,
+cache hits included, of which the learned refiner has almost none: the network's scoring of the proposals
+and the simulation), the median wall of a round, and whether the refined grasps equal those of the first
+setting.
 """
 
 from __future__ import annotations
@@ -50,6 +52,8 @@ def main() -> None:
     grasps: dict[int, list[tuple[float, ...]]] = {}
     # spawn, not fork: this process already holds a GL context, which forked children can deadlock on.
     with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        warm_up = [(s, r, 3, args.threads[0]) for s, r in candidates[: args.workers]]
+        list(pool.map(refine, warm_up))
         for _ in range(args.repeats):
             for threads in args.threads:
                 started = time.perf_counter()

@@ -11,9 +11,19 @@ import pytest
 import torch
 
 from grasprefine.agents import EpisodeLog
-from grasprefine.agents.dqn import DQNConfig, DQNLearner, QNetwork, ReplayBuffer, epsilon_after, td_target, train
-from grasprefine.envs import BUDGET_EXHAUSTED
-from grasprefine.refinement import N_ACTIONS, Action
+from grasprefine.agents import dqn as dqn_module
+from grasprefine.agents.dqn import (
+    DQNConfig,
+    DQNLearner,
+    DQNRefiner,
+    QNetwork,
+    ReplayBuffer,
+    epsilon_after,
+    td_target,
+    train,
+)
+from grasprefine.envs import BUDGET_EXHAUSTED, DEFAULT_START
+from grasprefine.refinement import N_ACTIONS, Action, RefinementSession
 
 SMALL = (32, 32)
 """Hidden widths of the test networks (the paper's 256-128-64 is not needed to test the mechanics)."""
@@ -229,3 +239,18 @@ def test_dqn_learns_to_walk_to_the_goal():
     while not (terminated or truncated):
         state, _, terminated, truncated, _ = env.step(learner.act(state, 0.0, np.random.default_rng(0)))
     assert terminated and env.episode_steps == 2  # the greedy policy walks straight to the goal
+
+
+def test_search_trains_on_its_own_torch_threads_and_restores_the_setting(bar_sim, monkeypatch):
+    threads_seen = []
+    monkeypatch.setattr(dqn_module, "train", lambda *args: threads_seen.append(torch.get_num_threads()))
+    previous = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        session = RefinementSession(bar_sim, DEFAULT_START, trials=1, seed=0, budget=3)
+        DQNRefiner(DQNConfig(torch_threads=3)).search(session, np.random.default_rng(0), EpisodeLog())
+        assert threads_seen == [3] and torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(previous)
+    with pytest.raises(ValueError, match="torch_threads must be at least 1, got 0"):
+        DQNConfig(torch_threads=0)

@@ -88,8 +88,9 @@ class DQNConfig:
     def __post_init__(self) -> None:
         if self.epsilon_schedule not in ("step", "episode"):
             raise ValueError(f"epsilon_schedule must be 'step' or 'episode', got {self.epsilon_schedule!r}")
-        if min(self.episodes, self.max_steps, self.batch_size, self.target_sync_episodes) < 1:
-            raise ValueError("episodes, max_steps, batch_size and target_sync_episodes must be at least 1")
+        for name in ("episodes", "max_steps", "batch_size", "target_sync_episodes", "torch_threads"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
 
 
 def epsilon_after(config: DQNConfig, decays: int) -> float:

@@ -71,11 +71,9 @@ class LearnedConfig:
     torch_threads: int = 1
 
     def __post_init__(self) -> None:
-        if self.proposals < 1 or self.per_iteration < 1 or self.torch_threads < 1:
-            raise ValueError(
-                f"proposals, per_iteration and torch_threads must be at least 1, got {self.proposals}, "
-                f"{self.per_iteration}, {self.torch_threads}"
-            )
+        for name in ("proposals", "per_iteration", "torch_threads"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
 
 
 class LearnedRefiner:

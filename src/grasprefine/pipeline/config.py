@@ -5,14 +5,13 @@ A TOML file may set any field; nested settings go in tables named after the fiel
     objects = 300
     refiners = ["dqn", "cem"]
     budget = 9000
+    objective = "robust"     # top-level keys before any table
 
     [sim.gripper]
     grip_force = 30.0
 
     [dqn]
     early_stop = false
-
-    objective = "robust"     # before any table
 
     [robust]
     target_p = 0.9
@@ -122,31 +121,6 @@ class RunConfig:
         return dataclasses.asdict(self)
 
 
-def build(cls: type, values: dict[str, Any], where: str = "") -> Any:
-    """Instantiate dataclass ``cls`` from nested ``values``; unknown keys and bad values are errors (ValueError)
-    naming their place: the key, or the section (``[robust]``) whose dataclass refuses them."""
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(values) - names)
-    if unknown:
-        raise ValueError(f"unknown setting(s) {', '.join(where + k for k in unknown)}")
-    kwargs = {}
-    for key, value in values.items():
-        hint = hints[key]
-        if isinstance(value, dict) and dataclasses.is_dataclass(hint):
-            kwargs[key] = build(hint, value, f"{where}{key}.")
-        elif isinstance(value, list) and _is_tuple(hint):
-            kwargs[key] = tuple(value)
-        else:
-            _check_type(value, hint, where + key)
-            kwargs[key] = value
-    try:
-        return cls(**kwargs)
-    except (TypeError, ValueError) as error:  # a bad value, or one of the wrong type (a string for a number)
-        section = f"[{where.removesuffix('.')}] " if where else ""
-        raise ValueError(f"{section}{error}") from error
-
-
 SCALARS: dict[type, tuple[tuple[type, ...], str]] = {
     bool: ((bool,), "true or false"),
     int: ((int,), "an integer"),
@@ -157,20 +131,56 @@ SCALARS: dict[type, tuple[tuple[type, ...], str]] = {
 name in an error."""
 
 
-def _check_type(value: Any, hint: Any, name: str) -> None:
-    """A ValueError naming setting ``name`` when ``value`` is not of its scalar type (other hints: not checked)."""
-    if hint not in SCALARS:
-        return
-    accepted, description = SCALARS[hint]
-    if not isinstance(value, accepted) or (isinstance(value, bool) and hint is not bool):
-        raise ValueError(f"{name} must be {description}, got {value!r}")
+def build(cls: type, values: dict[str, Any], where: str = "") -> Any:
+    """Instantiate dataclass ``cls`` from nested ``values``, or raise one ValueError naming the place.
+
+    An unknown key, a value of the wrong type (:func:`_setting`) and a value the dataclass refuses are
+    errors; the message names the key (``robust.target_p``) or the section (``[robust]``).
+    """
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - names)
+    if unknown:
+        raise ValueError(f"unknown setting(s) {', '.join(where + k for k in unknown)}")
+    kwargs = {key: _setting(value, hints[key], where + key) for key, value in values.items()}
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as error:  # a value the dataclass's own checks refuse
+        section = f"[{where.removesuffix('.')}] " if where else ""
+        raise ValueError(f"{section}{error}") from error
 
 
-def _is_tuple(hint: Any) -> bool:
-    origin = typing.get_origin(hint)
-    if origin in (typing.Union, types.UnionType):
-        return any(_is_tuple(arg) for arg in typing.get_args(hint))
-    return origin is tuple
+def _setting(value: Any, hint: Any, name: str) -> Any:
+    """``value`` as setting ``name`` of type ``hint`` holds it, or a ValueError naming ``name``.
+
+    Tables become dataclasses (:func:`build`), lists tuples; scalars are checked against their type and an
+    integer in a float setting becomes a float (so ``30`` and ``30.0`` are the same settings, with the same
+    digest). ``X | None`` accepts None; other hints (enums, unions of several types) are left to the dataclass.
+    """
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        others = [arg for arg in typing.get_args(hint) if arg is not type(None)]
+        if value is None or len(others) != 1:
+            return value
+        hint = others[0]
+    if dataclasses.is_dataclass(hint):
+        if not isinstance(value, dict):
+            raise ValueError(f"{name} must be a table of settings, got {value!r}")
+        return build(hint, value, f"{name}.")
+    if typing.get_origin(hint) is tuple:
+        if not isinstance(value, list | tuple):
+            raise ValueError(f"{name} must be a list, got {value!r}")
+        args = typing.get_args(hint)
+        if len(args) == 2 and args[1] is Ellipsis:
+            args = (args[0],) * len(value)
+        elif len(args) != len(value):
+            raise ValueError(f"{name} must be a list of {len(args)} values, got {value!r}")
+        return tuple(_setting(item, arg, f"{name}[{i}]") for i, (arg, item) in enumerate(zip(args, value, strict=True)))
+    if hint in SCALARS:
+        accepted, description = SCALARS[hint]
+        if not isinstance(value, accepted) or (isinstance(value, bool) and hint is not bool):
+            raise ValueError(f"{name} must be {description}, got {value!r}")
+        return float(value) if hint is float else value
+    return value
 
 
 def load_config(path: Path | None, **overrides: Any) -> RunConfig:
