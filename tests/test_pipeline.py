@@ -155,38 +155,37 @@ def test_config_from_toml_with_overrides(tmp_path):
     config = load_config(path, objects=7)
     assert config.objects == 7 and config.refiners == ("cem", "hill")
     assert config.sim.gripper.grip_force == 30.0 and config.dqn.gamma == 0.8
-    path.write_text("[sim.gripper]\ngrip_strength = 1\n")
-    with pytest.raises(ValueError, match=r"sim\.gripper\.grip_strength"):
-        load_config(path)
-    path.write_text("[robust]\ntarget_p = 2\n")
-    with pytest.raises(ValueError, match=r"^\[robust\] target_p must be in \(0, 1\], got 2\.0$"):
-        load_config(path)
-    path.write_text('[learned]\ntorch_threads = "two"\n')
-    with pytest.raises(ValueError, match=r"^learned\.torch_threads must be an integer, got 'two'$"):
-        load_config(path)
-    path.write_text("[robust]\ntarget_p = 1\nconfirm = 1\n")  # a bool setting refuses an integer
-    with pytest.raises(ValueError, match=r"^robust\.confirm must be true or false, got 1$"):
-        load_config(path)
-    path.write_text("budget = true\n")  # and an integer setting a bool
-    with pytest.raises(ValueError, match=r"^budget must be an integer, got True$"):
-        load_config(path)
-    path.write_text("objects = 300.5\nrobust = 0.9\n")
-    with pytest.raises(ValueError, match=r"^objects must be an integer, got 300\.5$"):
-        load_config(path)
-    with pytest.raises(ValueError, match=r"^robust must be a table of settings, got 0\.9$"):
-        load_config(path, objects=3)
-    path.write_text("[hill]\nrestart_radius = 12\n")
-    with pytest.raises(ValueError, match=r"^hill\.restart_radius must be a list, got 12$"):
-        load_config(path)
-    path.write_text('refiners = ["dqn", 3]\n')
-    with pytest.raises(ValueError, match=r"^refiners\[1\] must be a string, got 3$"):
-        load_config(path)
     as_float = tmp_path / "as_float.toml"
     as_float.write_text("[sim.gripper]\ngrip_force = 30.0\n")
     path.write_text("[sim.gripper]\ngrip_force = 30\n")  # an integer in a float setting is that float
     assert load_config(path).sim.digest == load_config(as_float).sim.digest != RunConfig().sim.digest
     with pytest.raises(ValueError, match="unknown refiner"):
         RunConfig(refiners=("dqn", "ppo"))
+
+
+BAD_SETTINGS = {
+    "unknown key": ("[sim.gripper]\ngrip_strength = 1\n", r"^unknown setting\(s\) sim\.gripper\.grip_strength$"),
+    "refused value": ("[robust]\ntarget_p = 2\n", r"^\[robust\] target_p must be in \(0, 1\], got 2\.0$"),
+    "string for an integer": (
+        '[learned]\ntorch_threads = "two"\n',
+        r"^learned\.torch_threads must be an integer, got 'two'$",
+    ),
+    "integer for a bool": ("[robust]\nconfirm = 1\n", r"^robust\.confirm must be true or false, got 1$"),
+    "bool for an integer": ("budget = true\n", r"^budget must be an integer, got True$"),
+    "fraction for an optional integer": ("objects = 300.5\n", r"^objects must be an integer, got 300\.5$"),
+    "number for a table": ("robust = 0.9\n", r"^robust must be a table of settings, got 0\.9$"),
+    "number for a list": ("[hill]\nrestart_radius = 12\n", r"^hill\.restart_radius must be a list, got 12$"),
+    "number in a list of names": ('refiners = ["dqn", 3]\n', r"^refiners\[1\] must be a string, got 3$"),
+}
+
+
+@pytest.mark.parametrize("case", BAD_SETTINGS)
+def test_a_bad_setting_is_one_error_naming_it(tmp_path, case):
+    text, message = BAD_SETTINGS[case]
+    path = tmp_path / "run.toml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message):
+        load_config(path)
 
 
 def test_wilson_interval():
