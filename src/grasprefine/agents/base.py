@@ -155,6 +155,13 @@ class Refiner(Protocol):
         ...
 
 
+def require_counts(config: Any, *names: str) -> None:
+    """Raise a ValueError naming the first of ``config``'s fields ``names`` that is below 1 (a count)."""
+    for name in names:
+        if getattr(config, name) < 1:
+            raise ValueError(f"{name} must be at least 1, got {getattr(config, name)}")
+
+
 def run_refiner(refiner: Refiner, session: RefinementSession, seed: int = 0, verify: bool = True) -> RefinementResult:
     """Evaluate the start grasp, run ``refiner``'s search, and verify the best grasp with fresh trials.
 

@@ -38,7 +38,7 @@ import torch
 from torch import nn
 
 from grasprefine import EPISODE_STEPS
-from grasprefine.agents.base import EpisodeLog
+from grasprefine.agents.base import EpisodeLog, require_counts
 from grasprefine.agents.threads import torch_threads
 from grasprefine.envs import BUDGET_EXHAUSTED, EnvConfig, GraspRefineEnv
 from grasprefine.refinement import N_ACTIONS, RefinementSession
@@ -88,9 +88,7 @@ class DQNConfig:
     def __post_init__(self) -> None:
         if self.epsilon_schedule not in ("step", "episode"):
             raise ValueError(f"epsilon_schedule must be 'step' or 'episode', got {self.epsilon_schedule!r}")
-        for name in ("episodes", "max_steps", "batch_size", "target_sync_episodes", "torch_threads"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        require_counts(self, "episodes", "max_steps", "batch_size", "target_sync_episodes", "torch_threads")
 
 
 def epsilon_after(config: DQNConfig, decays: int) -> float:

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from grasprefine.agents.base import EpisodeLog
+from grasprefine.agents.base import EpisodeLog, require_counts
 from grasprefine.agents.threads import torch_threads
 from grasprefine.refinement import STEP, GraspLattice, RefinementSession
 from grasprefine.types import GraspRect, GraspResult, wrap_angle_deg
@@ -71,9 +71,7 @@ class LearnedConfig:
     torch_threads: int = 1
 
     def __post_init__(self) -> None:
-        for name in ("proposals", "per_iteration", "torch_threads"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        require_counts(self, "proposals", "per_iteration", "torch_threads")
 
 
 class LearnedRefiner:
