@@ -121,7 +121,7 @@ class RunConfig:
         return dataclasses.asdict(self)
 
 
-SCALARS: dict[type, tuple[tuple[type, ...], str]] = {
+_SCALARS: dict[type, tuple[tuple[type, ...], str]] = {
     bool: ((bool,), "true or false"),
     int: ((int,), "an integer"),
     float: ((int, float), "a number"),
@@ -175,8 +175,8 @@ def _setting(value: Any, hint: Any, name: str) -> Any:
         elif len(args) != len(value):
             raise ValueError(f"{name} must be a list of {len(args)} values, got {value!r}")
         return tuple(_setting(item, arg, f"{name}[{i}]") for i, (arg, item) in enumerate(zip(args, value, strict=True)))
-    if hint in SCALARS:
-        accepted, description = SCALARS[hint]
+    if hint in _SCALARS:
+        accepted, description = _SCALARS[hint]
         if not isinstance(value, accepted) or (isinstance(value, bool) and hint is not bool):
             raise ValueError(f"{name} must be {description}, got {value!r}")
         return float(value) if hint is float else value
