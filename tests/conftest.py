@@ -1,4 +1,5 @@
-"""Shared fixtures: simulators of primitive objects with known answers, and an isolated decomposition cache."""
+"""Shared fixtures: simulators of primitive objects with known answers, an isolated decomposition cache, and
+PyTorch's thread setting."""
 
 from __future__ import annotations
 
@@ -37,3 +38,14 @@ def small_run(tmp_path_factory):
     config = RunConfig(objects=2, refiners=("cem",), refine="failed", budget=30)
     run_experiment(config, folder, workers=1, echo=lambda _: None, report=False)
     return folder
+
+
+@pytest.fixture
+def two_torch_threads():
+    """PyTorch on 2 CPU threads during the test; its previous setting is restored after."""
+    import torch
+
+    previous = torch.get_num_threads()
+    torch.set_num_threads(2)
+    yield
+    torch.set_num_threads(previous)

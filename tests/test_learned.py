@@ -123,7 +123,7 @@ def test_refiner_keeps_the_budget_is_deterministic_and_warns_under_other_physics
         refine(LearnedRefiner(dataclasses.replace(config, model_path=str(other))))
 
 
-def test_refiner_scores_with_its_own_torch_threads_and_restores_the_setting(bar_sim, monkeypatch):
+def test_refiner_scores_with_its_own_torch_threads_and_restores_the_setting(bar_sim, monkeypatch, two_torch_threads):
     refiner = LearnedRefiner(LearnedConfig(torch_threads=3))
     predict, threads_seen = refiner.model.net.predict, []
 
@@ -132,15 +132,10 @@ def test_refiner_scores_with_its_own_torch_threads_and_restores_the_setting(bar_
         return predict(*args, **kwargs)
 
     monkeypatch.setattr(refiner.model.net, "predict", recording_predict)
-    previous = torch.get_num_threads()
-    torch.set_num_threads(2)
-    try:
-        session = RefinementSession(bar_sim, DEFAULT_START, trials=1, seed=0, budget=3, stop_score=1.01)
-        run_refiner(refiner, session, seed=0, verify=False)
-        assert threads_seen and set(threads_seen) == {3}
-        assert torch.get_num_threads() == 2
-    finally:
-        torch.set_num_threads(previous)
+    session = RefinementSession(bar_sim, DEFAULT_START, trials=1, seed=0, budget=3, stop_score=1.01)
+    run_refiner(refiner, session, seed=0, verify=False)
+    assert threads_seen and set(threads_seen) == {3}
+    assert torch.get_num_threads() == 2
     with pytest.raises(ValueError, match="torch_threads must be at least 1, got 0"):
         LearnedConfig(torch_threads=0)
 
