@@ -1,10 +1,10 @@
-"""The objective setting: ``paper`` reproduces the recorded results, ``robust`` judges, rewards, stops, centres and
-verifies by robust success, for every refiner, in sessions, candidate evaluation, the run and the CLI."""
+"""The objective setting: ``paper`` keeps the paper's N-trial judge (its recorded results: test_golden), ``robust``
+judges, rewards, stops, centres and verifies by robust success, for every refiner, in sessions, candidate
+evaluation, the run and the CLI."""
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 
 import pytest
@@ -36,19 +36,8 @@ from grasprefine.sim import GraspSimulator
 from grasprefine.store import CandidateRow, RefinementRow, VerificationTrialRow
 from grasprefine.types import GraspRect
 
-NEW_KEYS = ("objective", "centre_trials_used", "centre_moves", "robust_verification")
-"""Keys that :meth:`RefinementResult.to_dict` gained with the objective; everything else is as recorded."""
-
-RECORDED = {
-    "cem": ("516b4317df6d7cb1", 51),
-    "dqn": ("b2b7fa3b8c8f9b28", 60),
-    "hill": ("95423e995a2654d9", 60),
-    "random": ("b5b39b252406eb8d", 60),
-}
-"""Digests of ``to_dict()`` (wall time dropped) of each refiner on the bar from :data:`DEFAULT_START`, budget 60,
-refiner seed 0, recorded before the objective existed, and the trials each used."""
-RECORDED_EVALUATION = "aa640bf40736703f"
-"""Digest of ``evaluate_object("urdfs:0").to_dict()`` (timings dropped), recorded before the objective existed."""
+PAPER_BUDGET = 60
+"""Simulated trials of the paper-objective refinements on the bar."""
 
 SMALL = RobustConfig(max_samples=10, min_samples=5, batch=5, verify_samples=10, centre_budget=30, centre_samples=5)
 """A cheap robust estimator for the tests of bookkeeping (the bar test uses the defaults); with ``p* = 0.9`` its
@@ -58,33 +47,38 @@ REACHABLE = dataclasses.replace(SMALL, target_p=0.7, centre_budget=60)
 centre."""
 
 
-def _digest(payload: dict) -> str:
-    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
-
-
 @pytest.fixture(scope="module")
 def bar() -> GraspSimulator:
     return GraspSimulator(DEFAULT_OBJECT)
 
 
-@pytest.mark.parametrize("name", sorted(RECORDED))
-def test_paper_objective_reproduces_the_recorded_results(bar, name):
+@pytest.mark.parametrize("name", ["cem", "dqn", "hill", "random"])
+def test_paper_objective_refinement_keeps_its_budget_and_never_ends_below_its_start(bar, name):
+    # The trajectory itself may change with a physics build; these properties may not (golden results: test_golden).
     config = DQNConfig(episodes=2, max_steps=20) if name == "dqn" else None
-    session = RefinementSession(bar, DEFAULT_START, budget=60, workers=1)
-    result = run_refiner(make_refiner(name, config), session, seed=0).to_dict()
-    assert result["objective"] == "paper" and result["centre_trials_used"] == 0
-    assert result["robust_verification"] is None
-    result.pop("wall_s")
-    for key in NEW_KEYS:
-        result.pop(key)
-    assert (_digest(result), result["trials_used"]) == RECORDED[name]
+
+    def refine():
+        session = RefinementSession(bar, DEFAULT_START, budget=PAPER_BUDGET, workers=1)
+        return run_refiner(make_refiner(name, config), session, seed=0)
+
+    result = refine()
+    payload = result.to_dict()
+    assert payload["objective"] == "paper" and payload["centre_trials_used"] == 0
+    assert payload["robust_verification"] is None and not result.start_result.success
+    assert 0 < result.trials_used <= PAPER_BUDGET
+    assert result.best_result.score >= result.start_result.score
+    assert result.solved == result.best_result.success and len(result.verification.trials) == 3
+    if result.trials_to_first_success is not None:
+        assert result.solved and result.trials_to_first_success <= result.trials_used
+    payload.pop("wall_s")
+    again = refine().to_dict()
+    again.pop("wall_s")
+    assert json.dumps(again) == json.dumps(payload)  # the same seed replays bit for bit on one machine
 
 
-def test_paper_candidate_evaluation_reproduces_the_recorded_result():
+def test_paper_candidate_evaluation_stores_no_robust_estimate():
     evaluation, _, _ = evaluate_object("urdfs:0", workers=1)
-    payload = evaluation.to_dict()
-    payload.pop("seconds")
-    assert _digest(payload) == RECORDED_EVALUATION and evaluation.robust == ()
+    assert evaluation.robust == () and all("robust" not in c for c in evaluation.to_dict()["candidates"])
 
 
 def test_objectives_registry_names_every_objective():

@@ -1,4 +1,5 @@
-"""Simulation profiles: ``ideal`` keeps the original results bit for bit, ``realistic`` uses sourced materials."""
+"""Simulation profiles: ``ideal`` keeps the original settings (its digests; its results: test_golden),
+``realistic`` uses sourced materials."""
 
 from __future__ import annotations
 
@@ -23,14 +24,6 @@ def test_ideal_digests_are_those_made_before_profiles_existed():
     assert SimConfig().digest == "5b530def09baa740"
     assert SimConfig(gripper=GripperConfig(grip_force=5.0)).digest == "77c8e00bbb740f32"
     assert SimConfig(profile="realistic").digest not in {SimConfig().digest, "5b530def09baa740"}
-
-
-def test_ideal_grasp_is_bit_identical_to_the_results_before_profiles_existed():
-    # `grasprefine grasp urdfs:22 --rect 309.3 224.3 14.0 39.2 --json`, recorded before profiles existed.
-    result = GraspSimulator("urdfs:22").evaluate(GraspRect(309.3, 224.3, 14.0, 39.2), trials=3, seed=0)
-    assert result.score == -0.9960156522062551
-    assert result.world.opening == 0.0417339918130783
-    assert result.trials[0].rotation_deg == 0.7944042349526304
 
 
 def test_profile_is_chosen_in_a_run_config(tmp_path):

@@ -1,0 +1,32 @@
+"""Print the packages whose pinned version differs between two requirement files (a lock and a `pip freeze`).
+
+Usage: python requirements/differences.py requirements/test.lock .venv-latest/versions.txt
+"""
+
+import re
+import sys
+from pathlib import Path
+
+PIN = re.compile(r"^([A-Za-z0-9][A-Za-z0-9._-]*)==([^\s;\\]+)")
+
+
+def pins(path: Path) -> dict[str, str]:
+    """Package name (normalised as PEP 503 does) → pinned version, for every `name==version` line of a file."""
+    found = {}
+    for line in path.read_text().splitlines():
+        match = PIN.match(line.strip())
+        if match:
+            found[re.sub(r"[-_.]+", "-", match[1]).lower()] = match[2]
+    return found
+
+
+def main(locked: str, installed: str) -> None:
+    before, after = pins(Path(locked)), pins(Path(installed))
+    changed = sorted(name for name in before.keys() | after.keys() if before.get(name) != after.get(name))
+    for name in changed:
+        print(f"  {name}: {before.get(name, '-')} -> {after.get(name, '-')}")
+    print(f"{len(changed)} of {len(before | after)} packages differ")
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:3])

@@ -1,0 +1,50 @@
+"""The locked dependency set: the runtime lock is the test lock's subset, every pin hash-checked, holds honoured."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+from pathlib import Path
+
+LOCKS = Path(__file__).resolve().parents[1] / "requirements"
+
+
+def _differences_module():
+    spec = importlib.util.spec_from_file_location("differences", LOCKS / "differences.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+pins = _differences_module().pins
+
+
+def test_the_runtime_lock_pins_the_test_locks_versions():
+    base, test = pins(LOCKS / "base.lock"), pins(LOCKS / "test.lock")
+    assert {"mujoco", "torch", "numpy", "pybullet", "setuptools"} <= base.keys()
+    assert {"pytest", "ruff", "ray"} <= test.keys() - base.keys()
+    assert {name: test.get(name) for name in base} == base
+
+
+def test_every_pin_carries_its_hashes_and_the_holds_are_kept():
+    for lock in ("base.lock", "test.lock"):
+        text = (LOCKS / lock).read_text()
+        blocks = re.split(r"\n(?=[A-Za-z0-9])", text.split("\n\n# The following packages")[0])
+        entries = [b for b in blocks if "==" in b.split("\n")[0]]
+        assert entries and all("--hash=sha256:" in b for b in entries), lock
+    held = pins(LOCKS / "holds.txt")
+    locked = pins(LOCKS / "test.lock")
+    assert held and all(locked[name].split("+")[0] == version for name, version in held.items())
+    assert locked["torch"].endswith("+cpu")
+
+
+def test_differences_lists_changed_added_and_removed_packages(tmp_path, capsys):
+    (tmp_path / "a.txt").write_text("mujoco==4.0.1 \\\n    --hash=sha256:00\nnumpy==2.4.6\nold_pkg==1.0\n")
+    (tmp_path / "b.txt").write_text("MuJoCo==4.1.0\nnumpy==2.4.6\nnew.pkg==2\n")
+    _differences_module().main(str(tmp_path / "a.txt"), str(tmp_path / "b.txt"))
+    assert capsys.readouterr().out.splitlines() == [
+        "  mujoco: 4.0.1 -> 4.1.0",
+        "  new-pkg: - -> 2",
+        "  old-pkg: 1.0 -> -",
+        "3 of 4 packages differ",
+    ]
