@@ -67,7 +67,7 @@ test-latest:
 	$(LATEST_VENV)/bin/python -m pip install --quiet --upgrade pip
 	grep -E '^torch==' requirements/test.lock | cut -d' ' -f1 > $(LATEST_VENV)/torch-hold.txt
 	$(LATEST_VENV)/bin/python -m pip install --quiet --upgrade -c $(LATEST_VENV)/torch-hold.txt -e ".[test]"
-	$(LATEST_VENV)/bin/python -m pip freeze --exclude-editable > $(LATEST_VENV)/versions.txt
+	$(LATEST_VENV)/bin/python -m pip freeze --all --exclude-editable > $(LATEST_VENV)/versions.txt
 	@echo "versions that differ from requirements/test.lock:"
 	@$(LATEST_VENV)/bin/python requirements/differences.py requirements/test.lock $(LATEST_VENV)/versions.txt
 	$(LATEST_VENV)/bin/python -m pytest -n auto

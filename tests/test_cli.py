@@ -236,3 +236,43 @@ def test_labeller_sees_the_sensed_depth_under_realistic():
     assert np.array_equal(sim.sensed_depth(0), sim.sensed_depth(0), equal_nan=True)
     assert not np.array_equal(sim.sensed_depth(0), sim.sensed_depth(1), equal_nan=True)
     assert other.candidates  # another noise draw still gives candidates
+
+
+FALLBACK_OBJECT = "urdfs:36"
+"""An object on which the published checks find no near-antipodal contact pair: no candidate without the fallback."""
+
+
+def test_label_fallback_lists_fallback_candidates_where_the_published_checks_find_none(tmp_path):
+    strict = json.loads(runner.invoke(app, ["label", FALLBACK_OBJECT, "--json", "--out", str(tmp_path)]).output)
+    assert strict["candidates"] == [] and "no near-antipodal contact pair" in strict["reason"]
+    result = runner.invoke(app, ["label", FALLBACK_OBJECT, "--fallback", "--json", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    payload = json.loads(result.output)
+    assert 1 <= len(payload["candidates"]) <= 10 and payload["reason"] == strict["reason"]
+    assert {c["provenance"] for c in payload["candidates"]} == {"fallback"}
+    # The same on the object's capture files: the fallback works from a depth image alone.
+    assert runner.invoke(app, ["render", FALLBACK_OBJECT, "--out", str(tmp_path / "capture")]).exit_code == 0
+    files = tmp_path / "capture"
+    capture = ["--depth", str(files / "depth.npy"), "--camera", str(files / "camera.json")]
+    from_files = json.loads(runner.invoke(app, ["label", *capture, "--fallback", "--json"]).output)
+    assert [c["rect"] for c in from_files["candidates"]] == [c["rect"] for c in payload["candidates"]]
+    assert all("camera" in c for c in from_files["candidates"])
+
+
+def test_evaluate_fallback_tries_every_fallback_candidate(tmp_path):
+    args = ["evaluate", FALLBACK_OBJECT, "--fallback", "--json", "--threads", "1", "--out", str(tmp_path)]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    payload = json.loads(result.output)
+    assert payload["candidates"] and payload["reason"].startswith("fallback candidates only")
+    assert all(c["provenance"] == "fallback" and len(c["outcomes"]) == 3 for c in payload["candidates"])
+    assert payload["class"] in {"graspable", "ungraspable_geometry"}
+
+
+def test_run_fallback_is_a_saved_setting(tmp_path):
+    args = ["run", "--out", str(tmp_path), "--objects", "1", "--refiners", "random", "--budget", "6", "--workers", "1"]
+    result = runner.invoke(app, [*args, "--fallback", "--json"])
+    assert result.exit_code in {0, 1}, result.output
+    assert json.loads((tmp_path / "config.json").read_text())["labeler"]["fallback"] is True
+    refused = runner.invoke(app, [*args, "--no-fallback"])
+    assert refused.exit_code == 2 and "other settings" in refused.output

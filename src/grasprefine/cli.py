@@ -31,6 +31,7 @@ from grasprefine.agents import REFINERS
 from grasprefine.datasets import DATASETS
 from grasprefine.fidelity.export import FRAMES
 from grasprefine.fidelity.transfer import TARGETS
+from grasprefine.labeling import LabelerConfig
 from grasprefine.learning.dataset import DatasetConfig
 from grasprefine.learning.training import TrainConfig
 from grasprefine.objects.urdfs import URDF_COUNT
@@ -95,6 +96,20 @@ TrialsOpt = Annotated[int, typer.Option(min=1, help="Trials per grasp (N).")]
 ObjectiveOpt = Annotated[
     str, typer.Option("--objective", help=f"What makes a grasp successful: {_choices(OBJECTIVES)}")
 ]
+
+
+FallbackOpt = Annotated[
+    bool,
+    typer.Option(
+        "--fallback",
+        help="Where the published checks leave no candidate, propose best-effort ones (provenance 'fallback').",
+    ),
+]
+
+
+def _labeler(fallback: bool) -> LabelerConfig:
+    """The default labeller, with its fallback candidates on when asked for."""
+    return dataclasses.replace(DEFAULTS.labeler, fallback=fallback)
 
 
 def _fail(error: Exception | str) -> None:
@@ -301,6 +316,7 @@ def label(
     camera_backend: BackendOpt = "auto",
     profile: ProfileOpt = DEFAULTS.sim.profile,
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the modelled sensor's noise.")] = DEFAULTS.seed,
+    fallback: FallbackOpt = False,
 ) -> None:
     """Propose geometric grasp candidates from an overhead depth image, rendered for OBJECT or captured by a real
     camera (--depth and --camera); print them and draw them, magnified around the object, on overlay.png."""
@@ -315,14 +331,14 @@ def label(
 
         capture = load_capture(depth, camera)
         gripper = DEFAULTS.sim.gripper
-        labels = label_image(capture.depth_m, capture.camera, gripper.max_opening, gripper.pad_size)
+        labels = label_image(capture.depth_m, capture.camera, gripper.max_opening, gripper.pad_size, _labeler(fallback))
         name, picture = str(depth), depth_to_rgb(capture.depth_m)
         candidates = capture_candidates(labels.candidates, capture)
     else:
         from grasprefine.evaluation import label_simulator_image
 
         sim = _simulator(obj, camera_backend, profile)
-        labels = label_simulator_image(sim, seed=seed)
+        labels = label_simulator_image(sim, _labeler(fallback), seed=seed)
         name, picture = str(obj), sim.image.rgb
         candidates = [c.to_dict() for c in labels.candidates]
     folder = out or Path("runs") / "label" / _slug(name)
@@ -334,7 +350,10 @@ def label(
     payload = {"object": name, "reason": labels.reason, "candidates": candidates, "overlay": str(overlay)}
 
     def lines() -> list[str]:
-        text = [f"{name}: {len(labels.candidates)} candidates" + (f" ({labels.reason})" if labels.reason else "")]
+        count = f"{len(labels.candidates)} candidates"
+        if labels.candidates and not labels.has_strict_candidates:
+            count += ", all fallback ones"
+        text = [f"{name}: {count}" + (f" ({labels.reason})" if labels.reason else "")]
         for index, (candidate, entry) in enumerate(zip(labels.candidates, candidates, strict=True)):
             x, y, theta, w = candidate.rect.as_tuple()
             line = (
@@ -362,6 +381,7 @@ def evaluate(
     camera_backend: BackendOpt = "auto",
     profile: ProfileOpt = DEFAULTS.sim.profile,
     objective: ObjectiveOpt = DEFAULTS.objective,
+    fallback: FallbackOpt = False,
 ) -> None:
     """Label OBJECT, try every candidate in simulation, and classify the object under the objective."""
     from grasprefine.evaluation import ObjectClass, evaluate_object
@@ -371,7 +391,13 @@ def evaluate(
     judged_by = _objective(objective)
     config = _sim_config(camera_backend, profile)
     evaluation, sim, labels = evaluate_object(
-        obj, trials=trials, seed=seed, workers=threads, sim_config=config, objective=judged_by
+        obj,
+        trials=trials,
+        seed=seed,
+        workers=threads,
+        sim_config=config,
+        labeler_config=_labeler(fallback),
+        objective=judged_by,
     )
     if evaluation.object_class is ObjectClass.ERROR:
         _fail(evaluation.reason)
@@ -527,6 +553,13 @@ def run(
             help=f"What makes a grasp successful: {_choices(OBJECTIVES)} (default: {DEFAULTS.objective}).",
         ),
     ] = None,
+    fallback: Annotated[
+        bool | None,
+        typer.Option(
+            "--fallback/--no-fallback",
+            help="Fallback candidates where the published checks leave none ([labeler] fallback; default: off).",
+        ),
+    ] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Run (or resume) the whole experiment: label, try, classify, refine, verify, store, report."""
@@ -555,6 +588,8 @@ def run(
     overrides = {k: v for k, v in (("robot", robot), ("profile", profile)) if v is not None}
     if overrides:
         settings = dataclasses.replace(settings, sim=dataclasses.replace(settings.sim, **overrides))
+    if fallback is not None:
+        settings = dataclasses.replace(settings, labeler=dataclasses.replace(settings.labeler, fallback=fallback))
     echo = (lambda _: None) if as_json else typer.echo
     run_experiment(settings, out, workers=workers, executor=executor, ray_address=ray_address, echo=echo)
     _finish(out, as_json, comparison=False)

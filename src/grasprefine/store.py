@@ -463,20 +463,59 @@ class ObjectRecord:
         )
 
 
+class ResultsFileError(ValueError):
+    """A results database that cannot be used: not an SQLite database, damaged, not grasprefine's, or of another
+    schema version. The message starts with the file's path."""
+
+
+def check_results_file(path: Path) -> bool:
+    """Check an existing results database without writing to it; True if it holds grasprefine's tables, False if it
+    is an empty database (a 0-byte file included), which a new run may fill.
+
+    Raises:
+        ResultsFileError: the file is not a database, fails SQLite's ``quick_check`` (truncated or otherwise
+            damaged), holds other tables than grasprefine's, or is of another schema version.
+    """
+    try:
+        db = sqlite3.connect(f"{path.resolve().as_uri()}?mode=rw", uri=True)
+    except sqlite3.Error as error:
+        raise ResultsFileError(f"{path}: cannot open it as a database ({error})") from None
+    try:
+        problems = [row[0] for row in db.execute("PRAGMA quick_check")]
+        if problems != ["ok"]:
+            raise ResultsFileError(f"{path}: damaged database (SQLite's quick_check: {problems[0]})")
+        tables = sorted(row[0] for row in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'"))
+        if not tables:
+            return False
+        version = None
+        if "meta" in tables:
+            version = db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+    except sqlite3.DatabaseError as error:
+        raise ResultsFileError(f"{path}: damaged, or not an SQLite database (SQLite: {error})") from None
+    finally:
+        db.close()
+    if version is None:
+        raise ResultsFileError(f"{path}: not a grasprefine results database (its tables: {', '.join(tables)})")
+    if version[0] != str(SCHEMA_VERSION):
+        raise ResultsFileError(f"{path}: results schema version {version[0]}, this grasprefine reads {SCHEMA_VERSION}")
+    return True
+
+
 class ResultStore:
-    """The SQLite results database of one run (created if missing)."""
+    """The SQLite results database of one run (created if missing; an existing one is checked first by
+    :func:`check_results_file`, and nothing is written to a file that fails the check)."""
 
     def __init__(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.exists():
+            check_results_file(path)
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
         self.db = sqlite3.connect(path)
         self.db.execute("PRAGMA journal_mode=WAL")
-        version = self._version()
-        if version is not None and version != SCHEMA_VERSION:
-            self.db.close()
-            raise ValueError(f"{path}: results schema version {version}, this grasprefine reads {SCHEMA_VERSION}")
+        fresh = self._version() is None
         self.db.executescript(_SCHEMA)
-        if version is None:
+        if fresh:
             self.set_meta("schema_version", str(SCHEMA_VERSION))
             self.set_meta("created", datetime.now(UTC).isoformat(timespec="seconds"))
 

@@ -23,7 +23,7 @@ from grasprefine.objects import dataset_objects as folder_objects
 from grasprefine.objects.urdfs import URDF_COUNT
 from grasprefine.pipeline.config import RunConfig, config_from_dict
 from grasprefine.pipeline.executors import RayExecutor, make_executor
-from grasprefine.store import ObjectRecord, ObjectRow, RefinementErrorRow, ResultStore
+from grasprefine.store import ObjectRecord, ObjectRow, RefinementErrorRow, ResultStore, check_results_file
 
 RESULTS_FILE = "results.sqlite"
 CONFIG_FILE = "config.json"
@@ -73,32 +73,57 @@ class Run:
 
 
 def open_run(folder: Path) -> Run:
-    """Open the finished (or partial) run in ``folder``.
+    """Open the finished (or partial) run in ``folder``, without writing to it.
 
     Raises:
         RunFolderError: the folder is missing or holds no results database; the database has no saved
-            configuration, or one this grasprefine cannot read; ``config.json`` differs from it.
+            configuration, or one this grasprefine cannot read; ``config.json`` is missing, unreadable, not
+            JSON, or differs from it.
+        ResultsFileError: the results database is not one, is damaged, or is of another schema version.
     """
     if not folder.is_dir():
         raise RunFolderError(f"{folder}: no such run folder")
-    if not (folder / RESULTS_FILE).is_file():
+    results = folder / RESULTS_FILE
+    if not results.exists():
         raise RunFolderError(f"{folder} holds no {RESULTS_FILE}: not a run folder")
-    store = ResultStore(folder / RESULTS_FILE)
+    if not check_results_file(results):
+        raise RunFolderError(f"{results}: an empty database, not a run's results")
+    store = ResultStore(results)
     try:
         saved = store.meta("config")
         if saved is None:
-            raise RunFolderError(f"{folder / RESULTS_FILE} holds no saved configuration")
+            raise RunFolderError(f"{results} holds no saved configuration")
         try:
             config = config_from_dict(json.loads(saved))
         except (ValueError, TypeError) as error:
-            raise RunFolderError(f"{folder / RESULTS_FILE}: saved configuration not readable here: {error}") from None
-        beside = folder / CONFIG_FILE
-        if beside.is_file() and json.loads(beside.read_text()) != json.loads(saved):
-            raise RunFolderError(f"{beside} differs from the configuration saved in {RESULTS_FILE}")
+            raise RunFolderError(f"{results}: saved configuration not readable here: {error}") from None
+        check_config_file(folder, saved)
     except BaseException:
         store.close()
         raise
     return Run(folder, config, store)
+
+
+def check_config_file(folder: Path, saved: str) -> None:
+    """Check that ``folder/config.json`` is there, readable, JSON, and the configuration ``saved`` in the results.
+
+    Raises:
+        RunFolderError: naming ``config.json`` and what is wrong with it.
+    """
+    path = folder / CONFIG_FILE
+    if not path.exists():
+        raise RunFolderError(f"{path}: missing (a run folder holds it beside {RESULTS_FILE})")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as error:
+        reason = error.strerror if isinstance(error, OSError) and error.strerror else str(error)
+        raise RunFolderError(f"{path}: unreadable ({reason})") from None
+    try:
+        written = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise RunFolderError(f"{path}: not valid JSON ({error})") from None
+    if written != json.loads(saved):
+        raise RunFolderError(f"{path} differs from the configuration saved in {RESULTS_FILE}")
 
 
 def summary_line(record: ObjectRecord) -> str:
@@ -159,8 +184,10 @@ def run_experiment(
     try:
         settings = json.dumps(config.to_dict(), sort_keys=True)
         saved = store.meta("config")
-        if saved is not None and _settings_of(saved) != settings:
-            raise ValueError(f"{out} holds a run with other settings; resume it with its own, or use a new --out")
+        if saved is not None:
+            check_config_file(out, saved)
+            if _settings_of(saved) != settings:
+                raise ValueError(f"{out} holds a run with other settings; resume it with its own, or use a new --out")
         store.set_meta("config", settings)
         (out / CONFIG_FILE).write_text(json.dumps(config.to_dict(), indent=2) + "\n")
         names = dataset_objects(config)

@@ -1,0 +1,139 @@
+"""Damaged run folders: every command that reads one ends with one line naming the file and the problem, exit
+status 2, and leaves every file of the folder as it was."""
+
+from __future__ import annotations
+
+import shutil
+import sqlite3
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from grasprefine.cli import app
+from grasprefine.pipeline import RunFolderError, open_run
+from grasprefine.store import ResultsFileError, ResultStore, check_results_file
+
+
+def _not_a_database(folder: Path) -> str:
+    (folder / "results.sqlite").write_bytes(b"these are not the results you are looking for\n" * 50)
+    return "results.sqlite: damaged, or not an SQLite database (SQLite: file is not a database)"
+
+
+def _truncated(folder: Path) -> str:
+    path = folder / "results.sqlite"
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    return "results.sqlite: damaged"
+
+
+def _other_schema_version(folder: Path) -> str:
+    with sqlite3.connect(folder / "results.sqlite") as db:
+        db.execute("UPDATE meta SET value = '2' WHERE key = 'schema_version'")
+    db.close()
+    return "results.sqlite: results schema version 2, this grasprefine reads 3"
+
+
+def _another_programs_database(folder: Path) -> str:
+    (folder / "results.sqlite").unlink()
+    with sqlite3.connect(folder / "results.sqlite") as db:
+        db.execute("CREATE TABLE photos (name TEXT)")
+    db.close()
+    return "results.sqlite: not a grasprefine results database (its tables: photos)"
+
+
+def _config_missing(folder: Path) -> str:
+    (folder / "config.json").unlink()
+    return "config.json: missing"
+
+
+def _config_a_folder(folder: Path) -> str:
+    (folder / "config.json").unlink()
+    (folder / "config.json").mkdir()
+    return "config.json: unreadable (Is a directory)"
+
+
+def _config_not_text(folder: Path) -> str:
+    (folder / "config.json").write_bytes(b"\xff\xfe{\x00")
+    return "config.json: unreadable ("
+
+
+def _config_not_json(folder: Path) -> str:
+    (folder / "config.json").write_text('{"objects": 2,')
+    return "config.json: not valid JSON (Expecting property name"
+
+
+DAMAGES = {
+    "not a database": _not_a_database,
+    "truncated database": _truncated,
+    "other schema version": _other_schema_version,
+    "another program's database": _another_programs_database,
+    "config.json missing": _config_missing,
+    "config.json a folder": _config_a_folder,
+    "config.json not text": _config_not_text,
+    "config.json not JSON": _config_not_json,
+}
+"""What can be wrong with a run folder → a function that does it to a copy and returns the start of the
+expected message after the folder's path."""
+
+COMMANDS = {
+    "report": ["report", "{run}"],
+    "report --compare": ["report", "{good}", "--compare", "{run}"],
+    "robustness": ["robustness", "{run}", "--samples", "1"],
+    "transfer": ["transfer", "{run}"],
+    "export": ["export", "{run}", "--frame", "robot"],
+    "run (resume)": [
+        *("run", "--out", "{run}", "--objects", "2", "--refiners", "cem"),
+        *("--refine", "failed", "--budget", "30", "--workers", "1"),
+    ],
+}
+"""Every command that reads a run folder, with ``{run}`` the damaged folder (``{good}`` an intact one)."""
+
+
+def _contents(folder: Path) -> dict[str, bytes | None]:
+    return {str(p.relative_to(folder)): p.read_bytes() if p.is_file() else None for p in sorted(folder.rglob("*"))}
+
+
+@pytest.fixture(scope="module")
+def damaged_folders(small_run, tmp_path_factory) -> dict[str, tuple[Path, str]]:
+    """A copy of the small run per damage, damaged, with the expected message."""
+    root = tmp_path_factory.mktemp("damaged")
+    folders = {}
+    for name, damage in DAMAGES.items():
+        folder = root / name.replace(" ", "_").replace("'", "")
+        shutil.copytree(small_run, folder)
+        folders[name] = (folder, damage(folder))
+    return folders
+
+
+@pytest.mark.parametrize("damage", DAMAGES)
+@pytest.mark.parametrize("command", COMMANDS)
+def test_a_damaged_run_folder_is_one_error_line_and_is_left_as_it_was(damaged_folders, small_run, command, damage):
+    folder, expected = damaged_folders[damage]
+    before = _contents(folder)
+    args = [a.format(run=folder, good=small_run) for a in COMMANDS[command]]
+    result = CliRunner().invoke(app, args)
+    lines = result.output.strip().splitlines()
+    assert result.exit_code == 2, result.output
+    assert len(lines) == 1 and lines[0].startswith(f"error: {folder}/{expected}"), result.output
+    assert _contents(folder) == before
+
+
+def test_the_check_reads_a_good_run_and_an_empty_database_and_writes_nothing(small_run, tmp_path):
+    before = _contents(small_run)
+    assert check_results_file(small_run / "results.sqlite") and _contents(small_run) == before
+    empty = tmp_path / "results.sqlite"
+    empty.touch()  # a 0-byte file is an empty database: a new run may fill it
+    assert not check_results_file(empty) and empty.stat().st_size == 0
+    ResultStore(empty).close()
+    assert check_results_file(empty)
+
+
+def test_a_new_run_refuses_a_damaged_database_before_writing_anything(tmp_path):
+    (tmp_path / "results.sqlite").write_text("not a database")
+    with pytest.raises(ResultsFileError, match="not an SQLite database"):
+        ResultStore(tmp_path / "results.sqlite")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.sqlite"]
+    (tmp_path / "results.sqlite").write_bytes(b"")
+    with pytest.raises(RunFolderError, match="an empty database, not a run's results"):
+        open_run(tmp_path)
+    assert (tmp_path / "results.sqlite").stat().st_size == 0
