@@ -127,7 +127,7 @@ def test_every_refiner_rescues_the_failed_bar_grasp(bar, name):
     assert result.verification.trials[0].seed == 0 and result.verification != result.best_result  # fresh trials
 
 
-def test_refine_cli_prints_json_and_draws_the_figure(tmp_path):
+def test_refine_cli_prints_json_draws_the_figure_and_keeps_the_result(tmp_path):
     result = CliRunner().invoke(
         app,
         [
@@ -159,6 +159,7 @@ def test_refine_cli_prints_json_and_draws_the_figure(tmp_path):
         assert key in payload
     assert payload["verified_success"] is True and math.isfinite(payload["best_score"])
     assert (tmp_path / "refinement.png").stat().st_size > 10_000
+    assert json.loads((tmp_path / "refinement.json").read_text()) == payload  # kept to compare refinements later
 
 
 def test_unknown_refiner_and_a_wrong_config_are_refused():

@@ -116,6 +116,28 @@ def test_export_in_world_and_robot_frames(small_run):
         export_grasps(small_run, "camera")
 
 
+def test_export_uses_the_runs_own_ur5_mount(small_run, tmp_path):
+    import shutil
+    import sqlite3
+
+    folder = tmp_path / "moved_arm"
+    shutil.copytree(small_run, folder)
+    config = json.loads((folder / "config.json").read_text())
+    config["sim"]["ur5"] = {"base_position": [0.5, 0.1, 0.0], "base_yaw": 0.0, "tcp_offset": 0.12}
+    (folder / "config.json").write_text(json.dumps(config, indent=2))
+    with sqlite3.connect(folder / "results.sqlite") as db:
+        db.execute("UPDATE meta SET value = ? WHERE key = 'config'", (json.dumps(config, sort_keys=True),))
+    db.close()
+    world = export_grasps(folder, "world")
+    robot = export_grasps(folder, "robot")
+    assert world and len(robot) == len(world)
+    for w, r in zip(world, robot, strict=True):  # base yaw 0: the base frame is the world frame moved to the base
+        assert r["position"] == pytest.approx(np.subtract(w["position"], [0.5, 0.1, 0.0]), abs=1e-9)
+    default = export_grasps(small_run, "robot")
+    moved = [np.linalg.norm(np.subtract(a["position"], b["position"])) for a, b in zip(robot, default, strict=True)]
+    assert min(moved) > 0.1
+
+
 @pytest.fixture(scope="module")
 def ur5_cube():
     from grasprefine.sim import GraspSimulator, SimConfig

@@ -453,7 +453,8 @@ def refine(
     ] = DEFAULTS.stop_score,
     as_json: JsonOpt = False,
     out: Annotated[
-        Path | None, typer.Option(help="Folder for refinement.png (reward curve, start/middle/best).")
+        Path | None,
+        typer.Option(help="Folder for refinement.png (reward curve, start/middle/best) and refinement.json (--json)."),
     ] = None,
     camera_backend: BackendOpt = "auto",
     profile: ProfileOpt = DEFAULTS.sim.profile,
@@ -476,6 +477,7 @@ def refine(
         from grasprefine.plots import save_refinement_figure
 
         payload["figure"] = str(save_refinement_figure(result, sim, out / "refinement.png"))
+        (out / "refinement.json").write_text(json.dumps(payload, indent=2) + "\n")
 
     def lines() -> list[str]:
         first = result.trials_to_first_success
@@ -497,7 +499,7 @@ def refine(
             f"  {result.trials_used} trials used, first success "
             f"{'never' if first is None else f'after {first} trials'}{centre}, "
             f"{result.cache_hits}/{result.evaluations} evaluations from the cache, {result.wall_s:.1f} s",
-        ] + ([f"  figure: {payload['figure']}"] if out is not None else [])
+        ] + ([f"  figure: {payload['figure']}", f"  result: {out / 'refinement.json'}"] if out is not None else [])
 
     _emit(as_json, payload, lines)
 

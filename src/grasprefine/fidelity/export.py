@@ -35,12 +35,13 @@ def _pose_dict(pose: np.ndarray) -> dict[str, list[float]]:
 
 
 def export_grasps(run_dir: Path, frame: str = "world", mount: Ur5Mount | None = None) -> list[dict[str, Any]]:
-    """One entry per refinement of the run (verified or not, as marked), in ``frame`` (``world``/``robot``)."""
+    """One entry per refinement of the run (verified or not, as marked), in ``frame`` (``world``/``robot``); the
+    robot frame is that of ``mount``, by default the run's own (``[sim.ur5]`` of its configuration)."""
     if frame not in FRAMES:
         raise ValueError(f"frame must be one of {', '.join(FRAMES)}, got {frame!r}")
-    mount = mount or Ur5Mount()
     with open_run(run_dir) as run:
         config = run.config
+        mount = mount or config.sim.ur5
         refinements = run.store.read(RefinementRow)
         views, _ = run_views(run, sorted({r.object for r in refinements}))
     entries = []
