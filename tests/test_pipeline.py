@@ -289,9 +289,33 @@ def test_a_run_stored_before_a_setting_existed_resumes_with_its_default(tmp_path
     run_experiment(config, tmp_path, workers=1, echo=lambda _: None, report=False)
     store = ResultStore(tmp_path / "results.sqlite")
     saved = json.loads(store.meta("config"))
-    del saved["robust"]["confirm"]  # as an older version wrote it
+    del saved["robust"]["confirm"]  # as an older version wrote it, in both places
     store.set_meta("config", json.dumps(saved, sort_keys=True))
     store.close()
+    (tmp_path / "config.json").write_text(json.dumps(saved, indent=2))
     messages = []
     run_experiment(config, tmp_path, workers=1, echo=messages.append, report=False)
     assert "already stored" in messages[0]
+
+
+def test_a_run_records_its_versions_names_them_in_the_report_and_warns_when_resumed_under_others(tmp_path):
+    from grasprefine.report import write_report
+    from grasprefine.versions import RESULT_PACKAGES, versions, versions_text
+
+    config = RunConfig(**{**SMALL, "objects": 1, "refiners": ("cem",)})
+    run_experiment(config, tmp_path, workers=1, echo=lambda _: None, report=False)
+    store = ResultStore(tmp_path / "results.sqlite")
+    recorded = json.loads(store.meta("versions"))
+    assert recorded == versions() and set(RESULT_PACKAGES) < set(recorded)
+    markdown, _ = write_report(tmp_path)
+    assert f"Made with {versions_text()}." in markdown.read_text()
+    store.set_meta("versions", json.dumps(recorded | {"mujoco": "3.3.0"}))  # as if started under another mujoco
+    store.close()
+    messages = []
+    run_experiment(config, tmp_path, workers=1, echo=messages.append, report=False)
+    assert messages[0] == (
+        f"warning: this run started under other versions (mujoco 3.3.0 → {recorded['mujoco']}); "
+        "its stored trials are from those"
+    )
+    with open_run(tmp_path) as run:
+        assert json.loads(run.store.meta("versions"))["mujoco"] == "3.3.0"  # what it started with stays recorded

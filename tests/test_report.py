@@ -75,6 +75,7 @@ def run_folder(tmp_path):
     config = RunConfig(objects=3, refiners=("cem", "dqn"), refine="failed")
     store = ResultStore(tmp_path / "results.sqlite")
     store.set_meta("config", json.dumps(config.to_dict(), sort_keys=True))
+    (tmp_path / "config.json").write_text(json.dumps(config.to_dict(), indent=2))
     store.add(
         ObjectRecord(
             "a",
@@ -178,6 +179,7 @@ def test_transfer_table_gives_the_rate_over_verified_grasps_and_counts_the_rest(
 def test_report_compares_runs_per_refiner_with_denominators(run_folder, tmp_path_factory):
     other = tmp_path_factory.mktemp("other")
     (other / "results.sqlite").write_bytes((run_folder / "results.sqlite").read_bytes())
+    (other / "config.json").write_bytes((run_folder / "config.json").read_bytes())
     _add(other, [_robust("a", "geometric", 9), _robust("a", "refined:cem", 10)])
     _add(other, [_transfer("a", "cem", "best", True, 3)])
     result = CliRunner().invoke(app, ["report", str(run_folder), "--compare", str(other)])

@@ -54,6 +54,30 @@ dataset_app = typer.Typer(
 )
 app.add_typer(dataset_app, name="dataset")
 
+
+def _print_versions(value: bool) -> None:
+    if value:
+        from grasprefine.versions import versions_text
+
+        typer.echo(versions_text())
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version",
+            callback=_print_versions,
+            is_eager=True,
+            help="Print the versions of grasprefine, mujoco, torch, numpy and pybullet, and exit.",
+        ),
+    ] = False,
+) -> None:
+    """grasprefine: propose parallel-jaw grasps from an overhead image, test them in MuJoCo, refine failures."""
+
+
 DEFAULTS = RunConfig()
 """The run configuration's defaults, quoted in the help texts."""
 GRASP_DATASET = DatasetConfig()

@@ -2,7 +2,9 @@
 
 Schema (version 3; ``meta.schema_version``):
 
-* ``meta(key, value)``: ``schema_version``, ``config`` (the run's configuration as JSON), ``created``.
+* ``meta(key, value)``: ``schema_version``, ``config`` (the run's configuration as JSON), ``created``,
+  ``versions`` (grasprefine's and the result-moving libraries' versions when the run started, JSON;
+  :mod:`grasprefine.versions`).
 * ``objects(name PK, position, class, reason, min_width_m, candidates, seconds_setup, seconds_label,
   seconds_trials, seconds_refine, image_png, finished_at)``: one row per finished object, its
   :class:`~grasprefine.evaluation.ObjectClass`, the error or exclusion reason, stage timings (s) and the

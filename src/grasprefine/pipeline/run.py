@@ -24,6 +24,7 @@ from grasprefine.objects.urdfs import URDF_COUNT
 from grasprefine.pipeline.config import RunConfig, config_from_dict
 from grasprefine.pipeline.executors import RayExecutor, make_executor
 from grasprefine.store import ObjectRecord, ObjectRow, RefinementErrorRow, ResultStore, check_results_file
+from grasprefine.versions import changed, versions_json
 
 RESULTS_FILE = "results.sqlite"
 CONFIG_FILE = "config.json"
@@ -188,6 +189,9 @@ def run_experiment(
             check_config_file(out, saved)
             if _settings_of(saved) != settings:
                 raise ValueError(f"{out} holds a run with other settings; resume it with its own, or use a new --out")
+            _warn_of_other_versions(store.meta("versions"), echo)
+        else:
+            store.set_meta("versions", versions_json())
         store.set_meta("config", settings)
         (out / CONFIG_FILE).write_text(json.dumps(config.to_dict(), indent=2) + "\n")
         names = dataset_objects(config)
@@ -224,6 +228,17 @@ def run_experiment(
 
         write_report(out)
     return out / RESULTS_FILE
+
+
+def _warn_of_other_versions(recorded: str | None, echo: Callable[[str], None]) -> None:
+    """Say so when a run is resumed under other library versions than it started with (its stored and cached
+    trials came from the other ones)."""
+    if recorded is None:
+        return
+    moved = changed(json.loads(recorded))
+    if moved:
+        listed = ", ".join(f"{name} {before} → {now}" for name, (before, now) in moved.items())
+        echo(f"warning: this run started under other versions ({listed}); its stored trials are from those")
 
 
 def _settings_of(saved: str) -> str | None:

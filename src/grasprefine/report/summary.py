@@ -7,6 +7,7 @@ the graspable objects with a failed candidate), errored refinements included.
 
 from __future__ import annotations
 
+import json
 import statistics
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -93,6 +94,9 @@ class RunSummary:
     fallback_objects: frozenset[str] = frozenset()
     """Objects without a candidate by the published checks, labelled by the fallback (``LabelerConfig.fallback``):
     the paper's "no candidates", counted apart although their fallback candidates were tried."""
+    versions: dict[str, str] | None = None
+    """The versions of grasprefine and the libraries that move its numbers when the run started
+    (:mod:`grasprefine.versions`); None for a run made before they were recorded."""
 
     @staticmethod
     def load(run: Run) -> RunSummary:
@@ -106,6 +110,7 @@ class RunSummary:
             store.read(RobustnessRow),
             store.read(TransferRow),
             fallback_only(store.read(CandidateRow)),
+            None if (recorded := store.meta("versions")) is None else json.loads(recorded),
         )
 
     @staticmethod

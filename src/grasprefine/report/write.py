@@ -10,6 +10,7 @@ from pathlib import Path
 from grasprefine.pipeline import RefineMode, open_run
 from grasprefine.report.figures import overlay, png_bytes, reward_curves, trials_histogram
 from grasprefine.report.summary import RunSummary, Table, runs_table
+from grasprefine.versions import versions_text
 
 _STYLE = (
     "body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
@@ -74,6 +75,9 @@ def _sections(summary: RunSummary) -> list[tuple[str, str, Table]]:
         f"grasp, seed {config.seed}, budget {config.budget} simulated trials per refinement "
         f"(cache hits free), refiners {', '.join(summary.refiners) or '–'}; objects refined: {refined}. "
         + summary.denominator_note()
+        + " Made with "
+        + (versions_text(summary.versions) if summary.versions else "library versions not recorded")
+        + "."
     )
     if config.objective == "robust":
         first, stop = (
