@@ -12,10 +12,15 @@ LATEST_VENV := .venv-latest
 LOCK_FLAGS := --quiet --generate-hashes --allow-unsafe --strip-extras --build-deps-for editable \
 	--no-emit-index-url --no-emit-find-links
 
+# The locks are for CPython 3.11: stop with one line where it is missing rather than resolve for another Python.
+NEED_PYTHON = @$(PYTHON) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' 2>/dev/null || \
+	{ echo "error: $(PYTHON) is not CPython 3.11, which requirements/*.lock are for (PYTHON=/path/to/python3.11 make ...)" >&2; exit 2; }
+
 .PHONY: demo test lint lock lock-upgrade test-latest clean
 
 $(BIN)/python:
-	$(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
+	$(NEED_PYTHON)
+	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet pip==$(PIP_VERSION)
 
 # Every package and version comes from the lock (hash-checked); the project itself is installed without
@@ -44,7 +49,8 @@ lint: $(TEST_STAMP)
 	$(BIN)/ruff format --check src tests benchmarks requirements
 
 $(LOCK_VENV)/bin/pip-compile:
-	$(PYTHON) -m venv $(LOCK_VENV) || python3 -m venv $(LOCK_VENV)
+	$(NEED_PYTHON)
+	$(PYTHON) -m venv $(LOCK_VENV)
 	$(LOCK_VENV)/bin/python -m pip install --quiet pip==$(PIP_VERSION) pip-tools==$(PIP_TOOLS_VERSION)
 
 # Re-resolve after a change to pyproject.toml or requirements/holds.txt, keeping every other pin that still fits.
@@ -62,8 +68,9 @@ lock-upgrade:
 # The suite under the newest releases pyproject.toml's ranges allow, in a separate environment (not the lock).
 # torch stays at the CPU build the lock names: a newer one from the registry is a CUDA build of several GB.
 test-latest:
+	$(NEED_PYTHON)
 	rm -rf $(LATEST_VENV)
-	$(PYTHON) -m venv $(LATEST_VENV) || python3 -m venv $(LATEST_VENV)
+	$(PYTHON) -m venv $(LATEST_VENV)
 	$(LATEST_VENV)/bin/python -m pip install --quiet --upgrade pip
 	grep -E '^torch==' requirements/test.lock | cut -d' ' -f1 > $(LATEST_VENV)/torch-hold.txt
 	$(LATEST_VENV)/bin/python -m pip install --quiet --upgrade -c $(LATEST_VENV)/torch-hold.txt -e ".[test]"

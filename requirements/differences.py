@@ -8,6 +8,8 @@ import sys
 from pathlib import Path
 
 PIN = re.compile(r"^([A-Za-z0-9][A-Za-z0-9._-]*)==([^\s;\\]+)")
+INSTALLERS = {"pip", "wheel"}
+"""Installed in every environment but pinned outside the locks (the Makefile pins pip): not compared."""
 
 
 def pins(path: Path) -> dict[str, str]:
@@ -22,11 +24,14 @@ def pins(path: Path) -> dict[str, str]:
 
 def main(locked: str, installed: str) -> None:
     before, after = pins(Path(locked)), pins(Path(installed))
-    changed = sorted(name for name in before.keys() | after.keys() if before.get(name) != after.get(name))
+    names = (before.keys() | after.keys()) - INSTALLERS
+    changed = sorted(name for name in names if before.get(name) != after.get(name))
     for name in changed:
         print(f"  {name}: {before.get(name, '-')} -> {after.get(name, '-')}")
-    print(f"{len(changed)} of {len(before | after)} packages differ")
+    print(f"{len(changed)} of {len(names)} packages differ")
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:3])
+    if len(sys.argv) != 3:
+        sys.exit(f"usage: {sys.argv[0]} LOCK_FILE FREEZE_FILE")
+    main(sys.argv[1], sys.argv[2])

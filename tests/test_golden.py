@@ -63,6 +63,21 @@ def test_a_grasp_replays_bit_for_bit_on_this_machine():
     assert json.dumps(first.to_dict()) == json.dumps(again.to_dict())
 
 
+def test_a_grasp_replays_bit_for_bit_in_fresh_processes_whatever_their_hash_seed():
+    import os
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "grasprefine", "grasp", "urdfs:22", "--rect", "309.3", "224.3", "14.0", "39.2"]
+    outputs = {
+        subprocess.run(
+            [*command, "--json"], capture_output=True, text=True, check=True, env=os.environ | {"PYTHONHASHSEED": seed}
+        ).stdout
+        for seed in ("0", "1")
+    }
+    assert len(outputs) == 1 and json.loads(outputs.pop())["trials"]
+
+
 def test_candidate_evaluation_replays_bit_for_bit_on_this_machine():
     def payload() -> str:
         evaluation, _, _ = evaluate_object("urdfs:22", workers=1)

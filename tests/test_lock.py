@@ -40,7 +40,7 @@ def test_every_pin_carries_its_hashes_and_the_holds_are_kept():
 
 def test_differences_lists_changed_added_and_removed_packages(tmp_path, capsys):
     (tmp_path / "a.txt").write_text("mujoco==4.0.1 \\\n    --hash=sha256:00\nnumpy==2.4.6\nold_pkg==1.0\n")
-    (tmp_path / "b.txt").write_text("MuJoCo==4.1.0\nnumpy==2.4.6\nnew.pkg==2\n")
+    (tmp_path / "b.txt").write_text("MuJoCo==4.1.0\nnumpy==2.4.6\nnew.pkg==2\npip==26.3.1\n")  # pip: not locked
     _differences_module().main(str(tmp_path / "a.txt"), str(tmp_path / "b.txt"))
     assert capsys.readouterr().out.splitlines() == [
         "  mujoco: 4.0.1 -> 4.1.0",

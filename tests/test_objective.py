@@ -1,4 +1,5 @@
-"""The objective setting: ``paper`` keeps the paper's N-trial judge (its recorded results: test_golden), ``robust``
+"""The objective setting: ``paper`` keeps the paper's N-trial judge (its recorded grasp and candidate results:
+test_golden; a refiner's trajectory may change with the physics build, so its properties are tested), ``robust``
 judges, rewards, stops, centres and verifies by robust success, for every refiner, in sessions, candidate
 evaluation, the run and the CLI."""
 

@@ -308,14 +308,14 @@ def test_a_run_records_its_versions_names_them_in_the_report_and_warns_when_resu
     recorded = json.loads(store.meta("versions"))
     assert recorded == versions() and set(RESULT_PACKAGES) < set(recorded)
     markdown, _ = write_report(tmp_path)
-    assert f"Made with {versions_text()}." in markdown.read_text()
+    assert f"Library versions when the run started: {versions_text()}." in markdown.read_text()
     store.set_meta("versions", json.dumps(recorded | {"mujoco": "3.3.0"}))  # as if started under another mujoco
     store.close()
-    messages = []
-    run_experiment(config, tmp_path, workers=1, echo=messages.append, report=False)
-    assert messages[0] == (
+    messages, warnings = [], []
+    run_experiment(config, tmp_path, workers=1, echo=messages.append, report=False, warn=warnings.append)
+    assert "already stored" in messages[0] and warnings == [
         f"warning: this run started under other versions (mujoco 3.3.0 → {recorded['mujoco']}); "
         "its stored trials are from those"
-    )
+    ]
     with open_run(tmp_path) as run:
         assert json.loads(run.store.meta("versions"))["mujoco"] == "3.3.0"  # what it started with stays recorded

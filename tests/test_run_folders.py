@@ -137,3 +137,44 @@ def test_a_new_run_refuses_a_damaged_database_before_writing_anything(tmp_path):
     with pytest.raises(RunFolderError, match="an empty database, not a run's results"):
         open_run(tmp_path)
     assert (tmp_path / "results.sqlite").stat().st_size == 0
+
+
+def test_a_run_killed_with_its_write_ahead_log_is_read_whole_and_the_check_leaves_the_log(small_run, tmp_path):
+    # A writer holds the database while its files are copied: the copy is a run killed before a checkpoint,
+    # with its last transaction only in results.sqlite-wal.
+    live, killed = tmp_path / "live", tmp_path / "killed"
+    shutil.copytree(small_run, live)
+    writer = sqlite3.connect(live / "results.sqlite")
+    writer.execute("PRAGMA wal_autocheckpoint = 0")
+    with writer:
+        writer.execute("INSERT INTO meta (key, value) VALUES ('probe', 'only in the log')")
+    shutil.copytree(live, killed)
+    writer.close()
+    assert (killed / "results.sqlite-wal").stat().st_size > 0
+    before = _contents(killed)
+    assert check_results_file(killed / "results.sqlite")
+    after = _contents(killed)
+    after.pop("results.sqlite-shm"), before.pop("results.sqlite-shm")  # SQLite's index of the log, any reader's
+    assert after == before  # the database, its log and config.json as they were
+    with open_run(killed) as run:
+        assert run.store.meta("probe") == "only in the log"
+    result = CliRunner().invoke(app, ["report", str(killed)])
+    assert result.exit_code == 0, result.output
+
+
+def test_a_new_database_gets_its_tables_and_its_schema_version_in_one_transaction(tmp_path, monkeypatch):
+    statements = []
+    real_connect = sqlite3.connect
+
+    def traced(*args, **kwargs):
+        connection = real_connect(*args, **kwargs)
+        connection.set_trace_callback(statements.append)
+        return connection
+
+    monkeypatch.setattr("grasprefine.store.sqlite3.connect", traced)
+    ResultStore(tmp_path / "results.sqlite").close()
+    begin = next(i for i, s in enumerate(statements) if s.strip().upper().startswith("BEGIN"))
+    commit = next(i for i, s in enumerate(statements) if s.strip().upper().startswith("COMMIT"))
+    inside = " ".join(statements[begin:commit])
+    assert "CREATE TABLE IF NOT EXISTS objects" in inside and "'schema_version'" in inside
+    assert not any("CREATE TABLE" in s for s in statements[:begin])

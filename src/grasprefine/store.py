@@ -471,15 +471,19 @@ class ResultsFileError(ValueError):
 
 
 def check_results_file(path: Path) -> bool:
-    """Check an existing results database without writing to it; True if it holds grasprefine's tables, False if it
-    is an empty database (a 0-byte file included), which a new run may fill.
+    """Check an existing results database, reading it only; True if it holds grasprefine's tables, False if it is
+    an empty database (a 0-byte file included), which a new run may fill.
+
+    A write-ahead log beside the file (``results.sqlite-wal``, left by a run that was killed) is read as part of
+    the database and left as it is; without one the file is opened immutable, so the check creates no file.
 
     Raises:
         ResultsFileError: the file is not a database, fails SQLite's ``quick_check`` (truncated or otherwise
             damaged), holds other tables than grasprefine's, or is of another schema version.
     """
+    logged = path.with_name(path.name + "-wal").exists()
     try:
-        db = sqlite3.connect(f"{path.resolve().as_uri()}?mode=rw", uri=True)
+        db = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro{'' if logged else '&immutable=1'}", uri=True)
     except sqlite3.Error as error:
         raise ResultsFileError(f"{path}: cannot open it as a database ({error})") from None
     try:
@@ -505,21 +509,29 @@ def check_results_file(path: Path) -> bool:
 
 class ResultStore:
     """The SQLite results database of one run (created if missing; an existing one is checked first by
-    :func:`check_results_file`, and nothing is written to a file that fails the check)."""
+    :func:`check_results_file`, and nothing is written to a file that fails the check).
 
-    def __init__(self, path: Path) -> None:
-        if path.exists():
+    A new database gets its tables and its ``schema_version`` in one transaction, so a run killed while creating
+    it leaves an empty database or a whole one.
+    """
+
+    def __init__(self, path: Path, checked: bool = False) -> None:
+        """Open (or create) the database at ``path``; ``checked``: the caller has just passed it through
+        :func:`check_results_file`, which is not repeated."""
+        if path.exists() and not checked:
             check_results_file(path)
-        else:
-            path.parent.mkdir(parents=True, exist_ok=True)
+        path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
         self.db = sqlite3.connect(path)
         self.db.execute("PRAGMA journal_mode=WAL")
-        fresh = self._version() is None
-        self.db.executescript(_SCHEMA)
-        if fresh:
-            self.set_meta("schema_version", str(SCHEMA_VERSION))
-            self.set_meta("created", datetime.now(UTC).isoformat(timespec="seconds"))
+        if self._version() is None:
+            created = datetime.now(UTC).isoformat(timespec="seconds")
+            self.db.executescript(
+                f"BEGIN; {_SCHEMA} INSERT INTO meta (key, value) VALUES ('schema_version', '{SCHEMA_VERSION}'), "
+                f"('created', '{created}'); COMMIT;"
+            )
+        else:  # tables added to this schema version since the database was made
+            self.db.executescript(_SCHEMA)
 
     def _version(self) -> int | None:
         exists = self.db.execute("SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'meta'").fetchone()

@@ -27,7 +27,8 @@ def versions() -> dict[str, str]:
 
 def versions_text(recorded: dict[str, str] | None = None) -> str:
     """The versions as one line, ``grasprefine 0.1.0, mujoco 4.0.1, …`` (the installed ones by default)."""
-    return ", ".join(f"{name} {version}" for name, version in (recorded or versions()).items())
+    shown = versions() if recorded is None else recorded
+    return ", ".join(f"{name} {version}" for name, version in shown.items())
 
 
 def versions_json() -> str:

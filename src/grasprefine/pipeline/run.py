@@ -23,7 +23,14 @@ from grasprefine.objects import dataset_objects as folder_objects
 from grasprefine.objects.urdfs import URDF_COUNT
 from grasprefine.pipeline.config import RunConfig, config_from_dict
 from grasprefine.pipeline.executors import RayExecutor, make_executor
-from grasprefine.store import ObjectRecord, ObjectRow, RefinementErrorRow, ResultStore, check_results_file
+from grasprefine.store import (
+    ObjectRecord,
+    ObjectRow,
+    RefinementErrorRow,
+    ResultsFileError,
+    ResultStore,
+    check_results_file,
+)
 from grasprefine.versions import changed, versions_json
 
 RESULTS_FILE = "results.sqlite"
@@ -80,16 +87,19 @@ def open_run(folder: Path) -> Run:
         RunFolderError: the folder is missing or holds no results database; the database has no saved
             configuration, or one this grasprefine cannot read; ``config.json`` is missing, unreadable, not
             JSON, or differs from it.
-        ResultsFileError: the results database is not one, is damaged, or is of another schema version.
+            The results database is not one, is damaged, another program's or of another schema version.
     """
     if not folder.is_dir():
         raise RunFolderError(f"{folder}: no such run folder")
     results = folder / RESULTS_FILE
     if not results.exists():
         raise RunFolderError(f"{folder} holds no {RESULTS_FILE}: not a run folder")
-    if not check_results_file(results):
-        raise RunFolderError(f"{results}: an empty database, not a run's results")
-    store = ResultStore(results)
+    try:
+        if not check_results_file(results):
+            raise RunFolderError(f"{results}: an empty database, not a run's results")
+    except ResultsFileError as error:
+        raise RunFolderError(str(error)) from None
+    store = ResultStore(results, checked=True)
     try:
         saved = store.meta("config")
         if saved is None:
@@ -174,8 +184,10 @@ def run_experiment(
     ray_address: str | None = None,
     echo: Callable[[str], None] = print,
     report: bool = True,
+    warn: Callable[[str], None] = lambda message: print(message, file=sys.stderr),
 ) -> Path:
-    """Run (or resume) the experiment into ``out``; returns the results database's path.
+    """Run (or resume) the experiment into ``out``; returns the results database's path. ``echo`` gets a line per
+    finished object (when progress bars are off), ``warn`` what the user should know about the run as a whole.
 
     Raises:
         ValueError: ``out`` holds a run with a different configuration, or the dataset is unusable.
@@ -189,11 +201,14 @@ def run_experiment(
             check_config_file(out, saved)
             if _settings_of(saved) != settings:
                 raise ValueError(f"{out} holds a run with other settings; resume it with its own, or use a new --out")
-            _warn_of_other_versions(store.meta("versions"), echo)
+            _warn_of_other_versions(store.meta("versions"), warn)
         else:
             store.set_meta("versions", versions_json())
+        # config.json first and whole (a kill leaves the old file or the new one), then the database's copy.
+        written = out / f".{CONFIG_FILE}.partial"
+        written.write_text(json.dumps(config.to_dict(), indent=2) + "\n")
+        written.replace(out / CONFIG_FILE)
         store.set_meta("config", settings)
-        (out / CONFIG_FILE).write_text(json.dumps(config.to_dict(), indent=2) + "\n")
         names = dataset_objects(config)
         done = store.finished()
         jobs = [(position, name) for position, name in enumerate(names) if name not in done]

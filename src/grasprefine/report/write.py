@@ -75,8 +75,8 @@ def _sections(summary: RunSummary) -> list[tuple[str, str, Table]]:
         f"grasp, seed {config.seed}, budget {config.budget} simulated trials per refinement "
         f"(cache hits free), refiners {', '.join(summary.refiners) or '–'}; objects refined: {refined}. "
         + summary.denominator_note()
-        + " Made with "
-        + (versions_text(summary.versions) if summary.versions else "library versions not recorded")
+        + " Library versions when the run started: "
+        + (versions_text(summary.versions) if summary.versions else "not recorded (the run is older than that record)")
         + "."
     )
     if config.objective == "robust":
