@@ -26,18 +26,21 @@ def _truncated(folder: Path) -> str:
     return "results.sqlite: damaged"
 
 
-def _other_schema_version(folder: Path) -> str:
-    with sqlite3.connect(folder / "results.sqlite") as db:
-        db.execute("UPDATE meta SET value = '2' WHERE key = 'schema_version'")
+def _execute(path: Path, statement: str) -> None:
+    """Run one SQL statement on the database at ``path`` (created if missing) and commit it."""
+    with sqlite3.connect(path) as db:
+        db.execute(statement)
     db.close()
+
+
+def _other_schema_version(folder: Path) -> str:
+    _execute(folder / "results.sqlite", "UPDATE meta SET value = '2' WHERE key = 'schema_version'")
     return "results.sqlite: results schema version 2, this grasprefine reads 3"
 
 
 def _another_programs_database(folder: Path) -> str:
     (folder / "results.sqlite").unlink()
-    with sqlite3.connect(folder / "results.sqlite") as db:
-        db.execute("CREATE TABLE photos (name TEXT)")
-    db.close()
+    _execute(folder / "results.sqlite", "CREATE TABLE photos (name TEXT)")
     return "results.sqlite: not a grasprefine results database (its tables: photos)"
 
 

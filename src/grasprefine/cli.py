@@ -75,7 +75,7 @@ def _options(
         ),
     ] = False,
 ) -> None:
-    """grasprefine: propose parallel-jaw grasps from an overhead image, test them in MuJoCo, refine failures."""
+    """Options before any command (the app's help text is the one given to ``typer.Typer``)."""
 
 
 DEFAULTS = RunConfig()

@@ -516,15 +516,14 @@ class ResultStore:
     """
 
     def __init__(self, path: Path, checked: bool = False) -> None:
-        """Open (or create) the database at ``path``; ``checked``: the caller has just passed it through
-        :func:`check_results_file`, which is not repeated."""
-        if path.exists() and not checked:
-            check_results_file(path)
+        """Open (or create) the database at ``path``; ``checked``: :func:`check_results_file` has just found
+        grasprefine's tables in it, and is not repeated."""
+        fresh = not checked and (not path.exists() or not check_results_file(path))
         path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
         self.db = sqlite3.connect(path)
         self.db.execute("PRAGMA journal_mode=WAL")
-        if self._version() is None:
+        if fresh:
             created = datetime.now(UTC).isoformat(timespec="seconds")
             self.db.executescript(
                 f"BEGIN; {_SCHEMA} INSERT INTO meta (key, value) VALUES ('schema_version', '{SCHEMA_VERSION}'), "
@@ -532,13 +531,6 @@ class ResultStore:
             )
         else:  # tables added to this schema version since the database was made
             self.db.executescript(_SCHEMA)
-
-    def _version(self) -> int | None:
-        exists = self.db.execute("SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'meta'").fetchone()
-        if exists is None:
-            return None
-        row = self.db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
-        return None if row is None else int(row[0])
 
     def close(self) -> None:
         """Close the database."""

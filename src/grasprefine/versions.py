@@ -6,7 +6,6 @@ A run records them when it starts (``meta.versions`` of its results database) an
 
 from __future__ import annotations
 
-import json
 from importlib import metadata
 
 RESULT_PACKAGES = ("mujoco", "torch", "numpy", "pybullet")
@@ -31,14 +30,7 @@ def versions_text(recorded: dict[str, str] | None = None) -> str:
     return ", ".join(f"{name} {version}" for name, version in shown.items())
 
 
-def versions_json() -> str:
-    """The installed versions as the JSON a run stores."""
-    return json.dumps(versions())
-
-
 def changed(recorded: dict[str, str]) -> dict[str, tuple[str, str]]:
     """The packages whose installed version differs from ``recorded``: name → (recorded, installed)."""
     now = versions()
-    return {
-        name: (recorded[name], now.get(name, "not installed")) for name in recorded if now.get(name) != recorded[name]
-    }
+    return {name: (was, now.get(name, "not installed")) for name, was in recorded.items() if now.get(name) != was}

@@ -31,7 +31,7 @@ from grasprefine.store import (
     ResultStore,
     check_results_file,
 )
-from grasprefine.versions import changed, versions_json
+from grasprefine.versions import changed, versions
 
 RESULTS_FILE = "results.sqlite"
 CONFIG_FILE = "config.json"
@@ -203,7 +203,7 @@ def run_experiment(
                 raise ValueError(f"{out} holds a run with other settings; resume it with its own, or use a new --out")
             _warn_of_other_versions(store.meta("versions"), warn)
         else:
-            store.set_meta("versions", versions_json())
+            store.set_meta("versions", json.dumps(versions()))
         # config.json first and whole (a kill leaves the old file or the new one), then the database's copy.
         written = out / f".{CONFIG_FILE}.partial"
         written.write_text(json.dumps(config.to_dict(), indent=2) + "\n")
@@ -245,7 +245,7 @@ def run_experiment(
     return out / RESULTS_FILE
 
 
-def _warn_of_other_versions(recorded: str | None, echo: Callable[[str], None]) -> None:
+def _warn_of_other_versions(recorded: str | None, warn: Callable[[str], None]) -> None:
     """Say so when a run is resumed under other library versions than it started with (its stored and cached
     trials came from the other ones)."""
     if recorded is None:
@@ -253,7 +253,7 @@ def _warn_of_other_versions(recorded: str | None, echo: Callable[[str], None]) -
     moved = changed(json.loads(recorded))
     if moved:
         listed = ", ".join(f"{name} {before} → {now}" for name, (before, now) in moved.items())
-        echo(f"warning: this run started under other versions ({listed}); its stored trials are from those")
+        warn(f"warning: this run started under other versions ({listed}); its stored trials are from those")
 
 
 def _settings_of(saved: str) -> str | None:
