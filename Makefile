@@ -14,7 +14,7 @@ LOCK_FLAGS := --quiet --generate-hashes --allow-unsafe --strip-extras --build-de
 
 # The locks are for CPython 3.11: stop with one line where it is missing rather than resolve for another Python.
 NEED_PYTHON = @$(PYTHON) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' 2>/dev/null || \
-	{ echo "error: $(PYTHON) is not CPython 3.11, which requirements/*.lock are for (PYTHON=/path/to/python3.11 make ...)" >&2; exit 2; }
+	{ echo "error: $(PYTHON) is not CPython 3.11, which the locks requirements*.txt are for (PYTHON=/path/to/python3.11 make ...)" >&2; exit 2; }
 
 .PHONY: demo test lint lock lock-upgrade test-latest clean
 
@@ -25,14 +25,14 @@ $(BIN)/python:
 
 # Every package and version comes from the lock (hash-checked); the project itself is installed without
 # resolving anything more, and `pip check` confirms the lock satisfies pyproject.toml's ranges.
-$(STAMP): requirements/base.lock pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet --require-hashes -r requirements/base.lock
+$(STAMP): requirements.txt pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet --require-hashes -r requirements.txt
 	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
 	$(BIN)/python -m pip check
 	touch $@
 
-$(TEST_STAMP): requirements/test.lock pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet --require-hashes -r requirements/test.lock
+$(TEST_STAMP): requirements-test.txt pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet --require-hashes -r requirements-test.txt
 	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
 	$(BIN)/python -m pip check
 	touch $@ $(STAMP)
@@ -57,8 +57,8 @@ $(LOCK_VENV)/bin/pip-compile:
 # The runtime lock is resolved within the test lock, so both install the same version of every shared package.
 lock: $(LOCK_VENV)/bin/pip-compile
 	$(LOCK_VENV)/bin/pip-compile $(LOCK_FLAGS) $(UPGRADE) --extra test -c requirements/holds.txt \
-		-o requirements/test.lock pyproject.toml
-	$(LOCK_VENV)/bin/pip-compile $(LOCK_FLAGS) -c requirements/test.lock -o requirements/base.lock pyproject.toml
+		-o requirements-test.txt pyproject.toml
+	$(LOCK_VENV)/bin/pip-compile $(LOCK_FLAGS) -c requirements-test.txt -o requirements.txt pyproject.toml
 	@echo "lock written; now follow 'When the lock changes' in requirements/README.md"
 
 # Move every pin to the newest release that pyproject.toml's ranges and requirements/holds.txt allow.
@@ -72,11 +72,11 @@ test-latest:
 	rm -rf $(LATEST_VENV)
 	$(PYTHON) -m venv $(LATEST_VENV)
 	$(LATEST_VENV)/bin/python -m pip install --quiet --upgrade pip
-	grep -E '^torch==' requirements/test.lock | cut -d' ' -f1 > $(LATEST_VENV)/torch-hold.txt
+	grep -E '^torch==' requirements-test.txt | cut -d' ' -f1 > $(LATEST_VENV)/torch-hold.txt
 	$(LATEST_VENV)/bin/python -m pip install --quiet --upgrade -c $(LATEST_VENV)/torch-hold.txt -e ".[test]"
 	$(LATEST_VENV)/bin/python -m pip freeze --all --exclude-editable > $(LATEST_VENV)/versions.txt
-	@echo "versions that differ from requirements/test.lock:"
-	@$(LATEST_VENV)/bin/python requirements/differences.py requirements/test.lock $(LATEST_VENV)/versions.txt
+	@echo "versions that differ from requirements-test.txt:"
+	@$(LATEST_VENV)/bin/python requirements/differences.py requirements-test.txt $(LATEST_VENV)/versions.txt
 	$(LATEST_VENV)/bin/python -m pytest -n auto
 
 clean:

@@ -1,6 +1,6 @@
 """Print the packages whose pinned version differs between two requirement files (a lock and a `pip freeze`).
 
-Usage: python requirements/differences.py requirements/test.lock .venv-latest/versions.txt
+Usage: python requirements/differences.py requirements-test.txt .venv-latest/versions.txt
 """
 
 import re

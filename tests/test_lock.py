@@ -6,11 +6,14 @@ import importlib.util
 import re
 from pathlib import Path
 
-LOCKS = Path(__file__).resolve().parents[1] / "requirements"
+ROOT = Path(__file__).resolve().parents[1]
+RUNTIME_LOCK = ROOT / "requirements.txt"
+TEST_LOCK = ROOT / "requirements-test.txt"
+HOLDS = ROOT / "requirements" / "holds.txt"
 
 
 def _differences_module():
-    spec = importlib.util.spec_from_file_location("differences", LOCKS / "differences.py")
+    spec = importlib.util.spec_from_file_location("differences", ROOT / "requirements" / "differences.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -20,20 +23,20 @@ pins = _differences_module().pins
 
 
 def test_the_runtime_lock_pins_the_test_locks_versions():
-    base, test = pins(LOCKS / "base.lock"), pins(LOCKS / "test.lock")
+    base, test = pins(RUNTIME_LOCK), pins(TEST_LOCK)
     assert {"mujoco", "torch", "numpy", "pybullet", "setuptools"} <= base.keys()
     assert {"pytest", "ruff", "ray"} <= test.keys() - base.keys()
     assert {name: test.get(name) for name in base} == base
 
 
 def test_every_pin_carries_its_hashes_and_the_holds_are_kept():
-    for lock in ("base.lock", "test.lock"):
-        text = (LOCKS / lock).read_text()
+    for lock in (RUNTIME_LOCK, TEST_LOCK):
+        text = lock.read_text()
         blocks = re.split(r"\n(?=[A-Za-z0-9])", text.split("\n\n# The following packages")[0])
         entries = [b for b in blocks if "==" in b.split("\n")[0]]
         assert entries and all("--hash=sha256:" in b for b in entries), lock
-    held = pins(LOCKS / "holds.txt")
-    locked = pins(LOCKS / "test.lock")
+    held = pins(HOLDS)
+    locked = pins(TEST_LOCK)
     assert held and all(locked[name].split("+")[0] == version for name, version in held.items())
     assert locked["torch"].endswith("+cpu")
 

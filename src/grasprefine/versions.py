@@ -1,7 +1,7 @@
 """The versions of grasprefine and of the libraries whose releases move its numbers (physics, learning, arrays).
 
 A run records them when it starts (``meta.versions`` of its results database) and its report names them;
-``docs/benchmarks.md`` names them beside every machine line; ``requirements/test.lock`` pins them all.
+``docs/benchmarks.md`` names them beside every machine line; ``requirements-test.txt`` pins them all.
 """
 
 from __future__ import annotations
