@@ -90,9 +90,16 @@ def test_demo_runs_the_pipeline_and_writes_a_report(tmp_path):
     payload = json.loads(result.output)
     assert payload["errors"] == {"objects": 0, "refinements": 0}
     assert payload["report"] == str(tmp_path / "report.html") and (tmp_path / "report.html").is_file()
-    summary = payload["tables"]["summary"]
-    assert [row["refiner"] for row in summary] == ["dqn", "cem", "hill", "random"]
-    assert {"verified success / refined [95 % CI]", "refined objects", "refinement errors"} <= set(summary[0])
+    counts = {row["objects"]: int(row["count"]) for row in payload["tables"]["objects"]}
+    assert counts["objects in the run"] == 2
+    assert sum(n for what, n in counts.items() if what != "objects in the run") == 2  # every object in one class
+    rescued = payload["tables"]["rescued"]
+    assert [row["refiner"] for row in rescued] == ["dqn", "cem", "hill", "random"]
+    assert {
+        "rescued: verified success / ungraspable by geometry [95 % CI]",
+        "verified success / all refined objects (graspable ones included) [95 % CI]",
+        "refinement errors",
+    } <= set(rescued[0])
     refiners = payload["tables"]["refiners"][0]
     assert {"median trials to first success (verified refinements)", "median trials used (all refinements)"} <= set(
         refiners

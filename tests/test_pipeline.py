@@ -60,7 +60,7 @@ def test_small_run_end_to_end(tmp_path):
     assert all(len(r.episode_rewards) >= 1 for r in refinements if r.refiner == "dqn")
     assert all(r.episode_rewards == () for r in refinements if r.refiner == "cem")
     html = (tmp_path / "report.html").read_text()
-    assert "data:image/png;base64," in html and "verified success / refined [95 % CI]" in html
+    assert "data:image/png;base64," in html and "rescued: verified success / ungraspable by geometry [95 % CI]" in html
     assert (tmp_path / "report.md").is_file() and list((tmp_path / "report_files").glob("*.png"))
     assert (tmp_path / "config.json").is_file()
 

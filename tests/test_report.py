@@ -106,6 +106,29 @@ def test_unchecked_sections_name_the_command_that_fills_them(run_folder):
     assert "Objective `paper`" in markdown
 
 
+def test_the_first_screen_names_the_world_counts_objects_once_and_gives_each_refiners_rescues(run_folder):
+    markdown = write_report(run_folder)[0].read_text()
+    assert markdown.splitlines()[0] == "# grasprefine report: world `paper`, objective `paper`"
+    summary = RunSummary.read(run_folder)
+    assert summary.objects_table().rows == [
+        ["objects in the run", 3],
+        ["excluded: wider than the gripper opens", 0],
+        ["errors: could not be loaded or simulated (see Errors)", 0],
+        ["no candidates from the labeller", 0],
+        ["graspable by geometry: some candidate succeeded", 2],
+        ["ungraspable by geometry: candidates, none succeeded (the refiners' task)", 1],
+    ]
+    rescued = summary.rescue_table()
+    # refiner, rescued / ungraspable, verified / all refined, errors, median trials, robust, transfer
+    assert rescued.rows == [
+        ["cem", "1/1 = 100 % [21, 100]", "1/2 = 50 % [9, 91]", 0, 30.0, "not checked", "not checked"],
+        ["dqn", "1/1 = 100 % [21, 100]", "1/2 = 50 % [9, 91]", 1, 30.0, "not checked", "not checked"],
+    ]
+    html = (run_folder / "report.html").read_text()
+    assert html.index("Objects") < html.index("What the refiners rescued") < html.index("Refiners at equal budget")
+    assert html.count("objects in the run") == 1
+
+
 def test_robustness_tables_count_every_grasp_and_every_missing_one(run_folder):
     _add(
         run_folder,
@@ -138,6 +161,8 @@ def test_robustness_tables_count_every_grasp_and_every_missing_one(run_folder):
         ["cem", 2, "1/2", 0, 1, 1.0, 0.9, "1/0/0"],
         ["dqn", 2, "1/2", 1, 0, 0.6, 0.9, "0/0/1"],
     ]
+    cem_row = summary.rescue_table().rows[0]
+    assert cem_row[0] == "cem" and cem_row[5] == "1.00 vs 0.90 (1 object)"
     markdown = write_report(run_folder)[0].read_text()
     assert "| b | 0/10 = 0 % [0, 28] | 8/10 = 80 % [49, 94] | not checked | refiner raised: no grasp |" in markdown
     assert "| dqn | 2 | 1/2 | 1 | 0 | 0.6 | 0.9 | 0/0/1 |" in markdown
@@ -165,6 +190,10 @@ def test_transfer_table_gives_the_rate_over_verified_grasps_and_counts_the_rest(
     assert table.rows == [
         ["cem", "pybullet", "1/1 = 100 % [21, 100]", "1/1", "1/2", 0, 0],
         ["dqn", "pybullet", "0/1 = 0 % [0, 79]", "0/0", "1/1", 0, 1],
+    ]
+    assert [row[-1] for row in RunSummary.read(run_folder).rescue_table().rows] == [
+        "1/1 = 100 % [21, 100]",
+        "0/1 = 0 % [0, 79]",
     ]
     markdown = write_report(run_folder)[0].read_text()
     assert "| dqn | pybullet | 0/1 = 0 % [0, 79] | 0/0 | 1/1 | 0 | 1 |" in markdown

@@ -67,15 +67,29 @@ def object_view(
     mask: np.ndarray | None = None,
     numbered: bool = True,
     min_side_px: int = 480,
+    centimetre_px: float | None = None,
 ) -> np.ndarray:
     """The grasps drawn on the part of ``rgb`` around the object and the grasps, magnified by a whole factor
-    (nearest-neighbour, so pixels stay visible) until its shorter side reaches ``min_side_px``."""
+    (nearest-neighbour, so pixels stay visible) until its shorter side reaches ``min_side_px``; with
+    ``centimetre_px`` (pixels of ``rgb`` per centimetre, e.g. at the table plane) a 1 cm scale bar in the
+    bottom-left corner."""
     top, bottom, left, right = crop_box(rgb.shape, rects, mask)
     crop = rgb[top:bottom, left:right]
     scale = max(1, int(np.ceil(min_side_px / max(min(crop.shape[:2]), 1))))
     magnified = cv2.resize(crop, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
     moved = [GraspRect(x=(r.x - left) * scale, y=(r.y - top) * scale, theta=r.theta, w=r.w * scale) for r in rects]
-    return draw_grasps(magnified, moved, jaw_size_px * scale, colours, numbered)
+    drawn = draw_grasps(magnified, moved, jaw_size_px * scale, colours, numbered)
+    if centimetre_px is not None:
+        draw_scale_bar(drawn, round(centimetre_px * scale))
+    return drawn
+
+
+def draw_scale_bar(canvas: np.ndarray, length_px: int) -> None:
+    """A black bar of ``length_px`` labelled "1 cm" on a white patch in the bottom-left corner of ``canvas``."""
+    x0, y0 = 8, canvas.shape[0] - 10
+    cv2.rectangle(canvas, (x0 - 4, y0 - 16), (x0 + length_px + 34, y0 + 6), (255, 255, 255), cv2.FILLED)
+    cv2.line(canvas, (x0, y0), (x0 + length_px, y0), (0, 0, 0), 3)
+    cv2.putText(canvas, "1 cm", (x0 + length_px + 4, y0 + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
 
 
 def depth_to_rgb(depth: np.ndarray) -> np.ndarray:

@@ -156,7 +156,8 @@ def _run_and_report(settings: RunConfig, out: Path, as_json: bool, *, comparison
     }
 
     def lines() -> list[str]:
-        text = ["", summary.denominator_note(), "", summary.paper_table().markdown()]
+        text = ["", summary.headline(), "", summary.objects_table().markdown(), "", summary.denominator_note()]
+        text += ["", summary.rescue_table().markdown()]
         if comparison:
             text += ["", summary.comparison_table().markdown()]
         text += ["", f"report: {html} (and {markdown.name})", f"errors: {errors}"]

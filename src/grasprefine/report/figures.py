@@ -47,9 +47,9 @@ def reward_curves(refinements: list[RefinementRow], refiners: list[str]) -> Figu
     return figure
 
 
-def trials_histogram(refinements: list[RefinementRow], refiners: list[str]) -> Figure | None:
-    """Histogram of the trials until the first success of the verified refinements, per refiner (the legend
-    gives how many of the refiner's refinements that is)."""
+def trials_histogram(refinements: list[RefinementRow], refiners: list[str], first_success: str) -> Figure | None:
+    """Histogram of the trials until the first success (``first_success``: what that is, a phrase for the title)
+    of the verified refinements, per refiner (the legend gives how many of the refiner's refinements that is)."""
     data = {
         r: [
             x.trials_to_first_success
@@ -61,23 +61,39 @@ def trials_histogram(refinements: list[RefinementRow], refiners: list[str]) -> F
     totals = {r: sum(x.refiner == r for x in refinements) for r in refiners}
     if not any(data.values()):
         return None
-    figure = Figure(figsize=(6, 3.4), layout="constrained")
+    figure = Figure(figsize=(6.4, 3.6), layout="constrained")
     axis = figure.add_subplot()
     top = max(max(v) for v in data.values() if v)
     bins = np.linspace(0, top, 21) if top > 0 else 10
-    for refiner, values in data.items():
-        if values:
-            axis.hist(values, bins=bins, alpha=0.5, label=f"{refiner} ({len(values)}/{totals[refiner]} verified)")
-    axis.set_xlabel("simulated trials until the first grasp succeeding in all trials (verified refinements)")
-    axis.set_ylabel("refinements")
-    axis.legend()
+    shown = [refiner for refiner, values in data.items() if values]
+    axis.hist(  # bars of the refiners side by side in each bin, not overdrawn
+        [data[r] for r in shown],
+        bins=bins,
+        label=[f"{r} ({len(data[r])}/{totals[r]} verified)" for r in shown],
+    )
+    axis.set_title(f"first success: {first_success}", fontsize=9, wrap=True)
+    axis.set_xlabel("simulated trials to the first success")
+    axis.set_ylabel("verified refinements")
+    axis.yaxis.set_major_locator(MaxNLocator(integer=True))
+    axis.legend(fontsize=8)
     return figure
 
 
-def overlay(image_png: bytes, start: GraspRect, best: GraspRect, verified: bool, jaw_px: float = 17.0) -> bytes:
-    """The overhead image around the grasps, magnified: start in red, best in green (verified) or orange."""
+def overlay(
+    image_png: bytes, start: GraspRect, best: GraspRect, verified: bool, metres_per_pixel: float, jaw_m: float
+) -> bytes:
+    """The overhead image around the grasps, magnified: start in red, best in green (verified) or orange, jaws
+    ``jaw_m`` wide (metres) and a 1 cm scale bar at ``metres_per_pixel`` (the table plane's)."""
     image = cv2.cvtColor(cv2.imdecode(np.frombuffer(image_png, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
     colours = [(220, 40, 40), (40, 200, 60) if verified else (250, 120, 20)]
-    crop = object_view(image, [start, best], jaw_px, colours, numbered=False, min_side_px=240)
+    crop = object_view(
+        image,
+        [start, best],
+        jaw_m / metres_per_pixel,
+        colours,
+        numbered=False,
+        min_side_px=240,
+        centimetre_px=0.01 / metres_per_pixel,
+    )
     ok, encoded = cv2.imencode(".png", cv2.cvtColor(crop, cv2.COLOR_RGB2BGR))
     return encoded.tobytes() if ok else b""

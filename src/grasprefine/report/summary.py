@@ -151,49 +151,82 @@ class RunSummary:
         if self.config.refine == RefineMode.FAILED:
             note += (
                 " This run refines every object with a failed candidate (refine = failed), graspable ones "
-                "included, so 'of refined' is not the paper's metric; the paper's metric is the column over the "
-                "objects ungraspable by geometry."
+                "included, so the rate over all refined objects is not the paper's metric; the paper's metric is "
+                "the 'rescued' column, over the objects ungraspable by geometry."
             )
         return note
 
-    def paper_table(self) -> Table:
-        """The paper-style summary: one row per refiner."""
+    def headline(self) -> str:
+        """The report's first line: the world and objective the results belong to, then what ran on what."""
+        config, sim = self.config, self.config.sim
+        judge = config.make_objective()
+        return (
+            f"World `{sim.world}`: {sim.settings.summary}. Objective `{config.objective}`: {judge.meaning}. "
+            f"Dataset `{config.dataset}`, {len(self.objects)} objects; gripper "
+            f"`{sim.gripper.model}` at {sim.gripper.grip_force:g} N on the `{sim.robot}` mount, engine "
+            f"`{sim.engine}`."
+        )
+
+    def objects_table(self) -> Table:
+        """What the run found per object, once: how many objects fall in each class of the paper's evaluation."""
+        hard = self.count(ObjectClass.UNGRASPABLE_GEOMETRY)
+        no_candidates = self.count(ObjectClass.NO_CANDIDATES)
+        rows: list[list[Any]] = [
+            ["objects in the run", len(self.objects)],
+            ["excluded: wider than the gripper opens", self.count(ObjectClass.EXCLUDED_TOO_WIDE)],
+            ["errors: could not be loaded or simulated (see Errors)", self.count(ObjectClass.ERROR)],
+            ["no candidates from the labeller", no_candidates],
+        ]
+        if self.fallback_objects:
+            rows.append(
+                [
+                    "no candidates by the published checks, fallback candidates tried (counted in the classes below)",
+                    len(self.fallback_objects),
+                ]
+            )
+        rows += [
+            ["graspable by geometry: some candidate succeeded", self.count(ObjectClass.GRASPABLE)],
+            ["ungraspable by geometry: candidates, none succeeded (the refiners' task)", hard],
+        ]
+        return Table(["objects", "count"], rows)
+
+    def rescue_table(self) -> Table:
+        """Per refiner, what a user asks first: how many objects ungraspable by geometry it rescued (verified,
+        with the interval: the paper's metric), then (if the run refined more) over all it refined, its median
+        cost, how robust its refined grasps are and how they transfer; an unchecked column says so."""
+        engines = sorted({r.engine for r in self.transfer})
+        every_failed = self.config.refine == RefineMode.FAILED
         rows = []
         for refiner in self.refiners:
             mine, errored = self.of(refiner), self.errors_of(refiner)
-            verified = sum(r.verified_success for r in mine)
             hard = [r for r in mine if self.class_of(r.object) is ObjectClass.UNGRASPABLE_GEOMETRY]
             hard_errors = [e for e in errored if self.class_of(e.object) is ObjectClass.UNGRASPABLE_GEOMETRY]
-            rows.append(
-                [
-                    refiner,
-                    len(self.objects),
-                    self.count(ObjectClass.EXCLUDED_TOO_WIDE),
-                    self.count(ObjectClass.ERROR),
-                    self.count(ObjectClass.GRASPABLE),
-                    self.count(ObjectClass.UNGRASPABLE_GEOMETRY),
-                    self.count(ObjectClass.NO_CANDIDATES),
-                    len(self.fallback_objects),
-                    len(mine) + len(errored),
-                    len(errored),
-                    rate(verified, len(mine) + len(errored)),
-                    rate(sum(r.verified_success for r in hard), len(hard) + len(hard_errors)),
-                ]
-            )
-        headers = [
-            "refiner",
-            "objects",
-            "excluded (too wide)",
-            "object errors",
-            "graspable by geometry",
-            "ungraspable by geometry",
-            "no candidates",
-            "no candidates by the published checks, fallback candidates tried",
-            "refined objects",
+            row: list[Any] = [refiner, rate(sum(r.verified_success for r in hard), len(hard) + len(hard_errors))]
+            if every_failed:
+                row.append(rate(sum(r.verified_success for r in mine), len(mine) + len(errored)))
+            paired = refiner_robustness(self.robustness, refiner)
+            robust = "not checked"
+            if paired.objects:
+                objects = f"{paired.objects} object{'s' if paired.objects != 1 else ''}"
+                robust = f"{paired.median_p_refined:.2f} vs {paired.median_p_geometric:.2f} ({objects})"
+            row += [len(errored), _median([r.trials_used for r in mine]), robust]
+            for engine in engines:
+                held = TransferRate.of([r for r in self.transfer if r.refiner == refiner and r.engine == engine])
+                row.append(rate(held.held, held.verified))
+            if not engines:
+                row.append("not checked")
+            rows.append(row)
+        headers = ["refiner", "rescued: verified success / ungraspable by geometry [95 % CI]"]
+        if every_failed:
+            headers.append("verified success / all refined objects (graspable ones included) [95 % CI]")
+        headers += [
             "refinement errors",
-            "verified success / refined [95 % CI]",
-            "paper metric: verified success / refined ungraspable by geometry [95 % CI]",
+            "median simulated trials used",
+            "robust success: median p of refined vs best geometric grasps (objects checked)",
         ]
+        headers += [f"transfer to {engine}: verified refined grasps holding / verified [95 % CI]" for engine in engines]
+        if not engines:
+            headers.append("transfer to another model")
         return Table(headers, rows)
 
     def comparison_table(self) -> Table:
@@ -354,10 +387,11 @@ class RunSummary:
         return Table(["stage", "seconds (summed over objects)"], rows)
 
     def to_dict(self) -> dict[str, Any]:
-        """The report's tables as ``{name: [{header: cell text}]}`` (keys: summary, refiners, robustness,
-        robustness_refiners, transfer, errors, stages)."""
+        """The report's tables as ``{name: [{header: cell text}]}`` (keys: objects, rescued, refiners,
+        robustness, robustness_refiners, transfer, errors, stages)."""
         tables = {
-            "summary": self.paper_table(),
+            "objects": self.objects_table(),
+            "rescued": self.rescue_table(),
             "refiners": self.comparison_table(),
             "robustness": self.robustness_table(),
             "robustness_refiners": self.robustness_summary_table(),

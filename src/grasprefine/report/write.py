@@ -4,54 +4,45 @@ from __future__ import annotations
 
 import base64
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from html import escape
 from pathlib import Path
 
 from grasprefine.pipeline import RefineMode, open_run
 from grasprefine.report.figures import overlay, png_bytes, reward_curves, trials_histogram
 from grasprefine.report.summary import RunSummary, Table, runs_table
+from grasprefine.sim.camera import camera_model
 from grasprefine.versions import versions_text
 
 _STYLE = (
     "body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
     "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:4px 8px;text-align:left}"
     "th{background:#f3f3f3}figure{display:inline-block;margin:6px;text-align:center;font-size:12px}"
-    "img{max-width:100%}"
+    "img{max-width:100%}h1{font-size:1.6em}.lead{font-size:1.05em;background:#f6f8fa;padding:.6em .8em}"
 )
+
+
+@dataclass(frozen=True)
+class _Section:
+    """One section of the report: a title, a paragraph, a table and figures (caption, PNG), any of them empty."""
+
+    title: str
+    text: str = ""
+    table: Table = field(default_factory=lambda: Table([], []))
+    figures: tuple[tuple[str, bytes], ...] = ()
 
 
 def write_report(run_dir: Path, compare: Sequence[Path] = ()) -> tuple[Path, Path]:
     """Write the report of the run in ``run_dir``, with a section comparing it to the runs in ``compare`` (if
-    any); returns the paths of ``report.md`` and ``report.html``."""
+    any); returns the paths of ``report.md`` and ``report.html``.
+
+    Its first screen answers, in this order: which world and objective, what the objects were (counted once),
+    what each refiner rescued with its interval, how robust and transferable the refined grasps are; the
+    details (equal-budget comparison, per-object robustness, transfer, time, errors, grasps) follow."""
     with open_run(run_dir) as run:
         summary = RunSummary.load(run)
     others = [(str(folder), RunSummary.read(folder)) for folder in compare]
-    images = {o.name: o.image_png for o in summary.objects if o.image_png}
-    files = run_dir / "report_files"
-    files.mkdir(exist_ok=True)
-    figures: list[tuple[str, str, bytes]] = []  # (section, caption, png)
-    for caption, figure in (
-        ("Average reward per episode", reward_curves(summary.refinements, summary.refiners)),
-        (
-            "Trials to the first success, verified refinements",
-            trials_histogram(summary.refinements, summary.refiners),
-        ),
-    ):
-        if figure is not None:
-            figures.append(("figures", caption, png_bytes(figure)))
-    for row in summary.refinements:
-        if row.object in images:
-            verdict = "verified" if row.verified_success else "not verified"
-            caption = f"{row.object} · {row.refiner} · {verdict} · {row.trials_used} trials used"
-            figures.append(
-                ("overlays", caption, overlay(images[row.object], row.start, row.best, row.verified_success))
-            )
-    names = []
-    for index, (_, _, png) in enumerate(figures):
-        name = f"figure_{index:03d}.png"
-        (files / name).write_bytes(png)
-        names.append(name)
-    md_path, html_path = run_dir / "report.md", run_dir / "report.html"
+    title = f"grasprefine report: world `{summary.config.sim.world}`, objective `{summary.objective}`"
     sections = _sections(summary)
     if others:
         text = (
@@ -59,53 +50,107 @@ def write_report(run_dir: Path, compare: Sequence[Path] = ()) -> tuple[Path, Pat
             "above, each with its denominator ('not checked': run `grasprefine robustness` or `grasprefine "
             "transfer` on that run)."
         )
-        sections.append(("Runs compared", text, runs_table([(str(run_dir), summary), *others])))
-    md_path.write_text(_markdown(sections, figures, names))
-    html_path.write_text(_html(sections, figures))
+        sections.append(_Section("Runs compared", text, runs_table([(str(run_dir), summary), *others])))
+    sections.append(_grasps_section(summary))
+    files = run_dir / "report_files"
+    files.mkdir(exist_ok=True)
+    names: dict[int, str] = {}
+    for index, (_, png) in enumerate(f for section in sections for f in section.figures):
+        name = f"figure_{index:03d}.png"
+        (files / name).write_bytes(png)
+        names[index] = name
+    md_path, html_path = run_dir / "report.md", run_dir / "report.html"
+    lead = summary.headline()
+    md_path.write_text(_markdown(title, lead, sections, list(names.values())))
+    html_path.write_text(_html(title, lead, sections))
     return md_path, html_path
 
 
-def _sections(summary: RunSummary) -> list[tuple[str, str, Table]]:
+def _sections(summary: RunSummary) -> list[_Section]:
     config = summary.config
-    refined = "those ungraspable by geometry"
+    refined = "the objects ungraspable by geometry (the paper's experiment)"
     if config.refine != RefineMode.UNGRASPABLE:
         refined = "every object with a failed candidate"
-    intro = (
-        f"Dataset `{config.dataset}`, {len(summary.objects)} objects, {config.trials} trials per "
-        f"grasp, seed {config.seed}, budget {config.budget} simulated trials per refinement "
-        f"(cache hits free), refiners {', '.join(summary.refiners) or '–'}; objects refined: {refined}. "
-        + summary.denominator_note()
-        + " Library versions when the run started: "
-        + (versions_text(summary.versions) if summary.versions else "not recorded (the run is older than that record)")
-        + "."
-    )
     judge = config.make_objective()
+    objects = (
+        f"Each object's geometric candidates were tried {config.trials} times each under the objective; an object "
+        "is graspable by geometry when one of them succeeded."
+    )
+    rescued = (
+        f"Refined: {refined}, from one failed candidate each, with a budget of {config.budget} simulated trials "
+        "(cache hits free); every refined grasp is verified on fresh trials. "
+        + summary.denominator_note()
+        + " Robust success and transfer are filled by `grasprefine robustness RUN_DIR` and `grasprefine transfer "
+        "RUN_DIR` (sections below)."
+    )
     comparison = (
         "Trials to the first success count the simulated trials until the search first found "
         f"{judge.first_success}, over the refinements whose best grasp was then verified; the others are counted "
         "as censored (no verified success within the budget). Trials used count every simulated trial of the "
         f"search; the stop rule ends a search at {judge.stop_rule}."
     )
+    settings = (
+        f"Seed {config.seed} (object sample seed {config.sample_seed}), refiners "
+        f"{', '.join(summary.refiners) or '–'}. Library versions when the run started: "
+        + (versions_text(summary.versions) if summary.versions else "not recorded (the run is older than that record)")
+        + "."
+    )
+    curves = [
+        (caption, png_bytes(figure))
+        for caption, figure in (
+            (
+                "Trials to the first success of each verified refinement, per refiner",
+                trials_histogram(summary.refinements, summary.refiners, judge.first_success),
+            ),
+            (
+                "Average reward per episode (the paper's learning curves)",
+                reward_curves(summary.refinements, summary.refiners),
+            ),
+        )
+        if figure is not None
+    ]
+    errors = summary.error_table()
     return [
-        ("Summary", intro, summary.paper_table()),
-        ("Refiners at equal budget", comparison, summary.comparison_table()),
-        ("Time per stage", "", summary.stage_table()),
+        _Section("Objects", objects, summary.objects_table()),
+        _Section("What the refiners rescued", rescued, summary.rescue_table(), tuple(curves)),
+        _Section("Refiners at equal budget", comparison, summary.comparison_table()),
         *_fidelity_sections(summary),
-        ("Errors", "" if summary.error_table().rows else "No object or refinement failed.", summary.error_table()),
+        _Section("Time per stage", "", summary.stage_table()),
+        _Section("Errors", "" if errors.rows else "No object or refinement failed.", errors),
+        _Section("Settings", settings),
     ]
 
 
-def _fidelity_sections(summary: RunSummary) -> list[tuple[str, str, Table]]:
+def _grasps_section(summary: RunSummary) -> _Section:
+    """Every refinement's start and best grasp on its object's overhead image, with a legend and a scale bar."""
+    images = {o.name: o.image_png for o in summary.objects if o.image_png}
+    camera = summary.config.sim.camera
+    metres_per_pixel = camera.height_m / camera_model(camera).fx
+    jaw_m = summary.config.sim.gripper.pad_size[1]
+    figures = []
+    for row in summary.refinements:
+        if row.object in images:
+            verdict = "verified" if row.verified_success else "not verified"
+            caption = f"{row.object} · {row.refiner} · {verdict} · {row.trials_used} trials used"
+            picture = overlay(images[row.object], row.start, row.best, row.verified_success, metres_per_pixel, jaw_m)
+            figures.append((caption, picture))
+    text = (
+        "Red: the failed candidate a refiner started from; green: its best grasp, verified; orange: its best "
+        "grasp, not verified. Thick sides are the jaws; the bar is 1 cm at the table plane."
+    )
+    return _Section("Start and best grasps", text if figures else "", figures=tuple(figures))
+
+
+def _fidelity_sections(summary: RunSummary) -> list[_Section]:
     """Robustness (per object, per refiner) and transfer; a section not yet checked names its command."""
     objective = summary.objective
     searched = f"Objective `{objective}`: the refiners searched for {summary.config.make_objective().meaning}."
     refined = len(summary.refined_objects)
-    empty = Table([], [])
     if not summary.robustness:
         missing = (
             f"Not checked ({refined} refined objects): `grasprefine robustness RUN_DIR` fills this section. {searched}"
         )
-        robustness = [("Robust success", missing, empty)]
+        robustness = [_Section("Robust success", missing)]
     else:
         samples = sorted({r.samples for r in summary.robustness})
         seeds = sorted({r.seed for r in summary.robustness})
@@ -124,12 +169,12 @@ def _fidelity_sections(summary: RunSummary) -> list[tuple[str, str, Table]]:
             "without a result are counted in the columns beside."
         )
         robustness = [
-            ("Robust success", text, summary.robustness_table()),
-            ("Robust success per refiner", paired, summary.robustness_summary_table()),
+            _Section("Robust success per refiner", paired, summary.robustness_summary_table()),
+            _Section("Robust success per object", text, summary.robustness_table()),
         ]
     if not summary.transfer:
         text = f"Not checked ({refined} refined objects): `grasprefine transfer RUN_DIR [--to pybullet|ur5]` fills it."
-        transfer = ("Transfer to other models", text, empty)
+        transfer = _Section("Transfer to other models", text)
     else:
         text = (
             f"{searched} Each grasp is re-run with the run's {summary.config.trials} seeded trials in the other model "
@@ -137,47 +182,50 @@ def _fidelity_sections(summary: RunSummary) -> list[tuple[str, str, Table]]:
             "refined grasps verified in MuJoCo [95 % Wilson interval]; unverified refined grasps are outside the "
             "rate and counted beside it."
         )
-        transfer = ("Transfer to other models", text, summary.transfer_table())
+        transfer = _Section("Transfer to other models", text, summary.transfer_table())
     return [*robustness, transfer]
 
 
-def _markdown(sections: list[tuple[str, str, Table]], figures: list[tuple[str, str, bytes]], names: list[str]) -> str:
-    lines = ["# grasprefine report", ""]
-    for title, text, table in sections:
-        lines += [f"## {title}", ""]
-        if text:
-            lines += [text, ""]
-        if table.rows:
-            lines += [table.markdown(), ""]
-    for section, title in (("figures", "Figures"), ("overlays", "Start (red) and best (green: verified) grasps")):
-        chosen = [(caption, name) for (kind, caption, _), name in zip(figures, names, strict=True) if kind == section]
-        if chosen:
-            lines += [f"## {title}", ""] + [
-                f"![{caption}](report_files/{name})\n\n*{caption}*\n" for caption, name in chosen
-            ]
+def _markdown(title: str, lead: str, sections: list[_Section], names: list[str]) -> str:
+    lines = [f"# {title}", "", lead, ""]
+    figure_names = iter(names)
+    for section in sections:
+        if not (section.text or section.table.rows or section.figures):
+            continue
+        lines += [f"## {section.title}", ""]
+        if section.text:
+            lines += [section.text, ""]
+        if section.table.rows:
+            lines += [section.table.markdown(), ""]
+        for caption, _ in section.figures:
+            lines += [f"![{caption}](report_files/{next(figure_names)})", "", f"*{caption}*", ""]
     return "\n".join(lines) + "\n"
 
 
-def _html(sections: list[tuple[str, str, Table]], figures: list[tuple[str, str, bytes]]) -> str:
+def _html(title: str, lead: str, sections: list[_Section]) -> str:
     parts = [
-        f"<!doctype html><html><head><meta charset='utf-8'><title>grasprefine report</title><style>{_STYLE}"
-        "</style></head><body><h1>grasprefine report</h1>"
+        f"<!doctype html><html><head><meta charset='utf-8'><title>{escape(title)}</title><style>{_STYLE}"
+        f"</style></head><body><h1>{_code(title)}</h1><p class='lead'>{_code(lead)}</p>"
     ]
-    for title, text, table in sections:
-        parts.append(f"<h2>{escape(title)}</h2>")
-        if text:
-            parts.append(f"<p>{escape(text)}</p>")
-        if table.rows:
-            parts.append(table.html())
-    for section, title in (("figures", "Figures"), ("overlays", "Start (red) and best (green: verified) grasps")):
-        chosen = [(caption, png) for kind, caption, png in figures if kind == section]
-        if chosen:
-            parts.append(f"<h2>{escape(title)}</h2>")
-            for caption, png in chosen:
-                data = base64.b64encode(png).decode()
-                parts.append(
-                    f"<figure><img src='data:image/png;base64,{data}'><figcaption>{escape(caption)}"
-                    "</figcaption></figure>"
-                )
+    for section in sections:
+        if not (section.text or section.table.rows or section.figures):
+            continue
+        parts.append(f"<h2>{escape(section.title)}</h2>")
+        if section.text:
+            parts.append(f"<p>{_code(section.text)}</p>")
+        if section.table.rows:
+            parts.append(section.table.html())
+        for caption, png in section.figures:
+            data = base64.b64encode(png).decode()
+            parts.append(
+                f"<figure><img src='data:image/png;base64,{data}' alt='{escape(caption)}'>"
+                f"<figcaption>{escape(caption)}</figcaption></figure>"
+            )
     parts.append("</body></html>")
     return "".join(parts)
+
+
+def _code(text: str) -> str:
+    """Escaped text with Markdown's `code` spans as <code> elements."""
+    pieces = escape(text).split("`")
+    return "".join(f"<code>{piece}</code>" if index % 2 else piece for index, piece in enumerate(pieces))
