@@ -17,6 +17,7 @@ from grasprefine.agents.baselines import HillClimbRefiner
 from grasprefine.cli import app
 from grasprefine.envs import DEFAULT_OBJECT, DEFAULT_START
 from grasprefine.objectives.paper import ResultCache, cache_key
+from grasprefine.plots import refinement_figure
 from grasprefine.refinement import (
     ACTION_DELTAS,
     ACTION_NAMES,
@@ -111,6 +112,24 @@ def test_dqn_is_reproducible_by_seed(bar):
     assert len(first["episode_rewards"]) == len(first["episode_td_losses"]) == len(first["episode_epsilons"]) == 2
     assert first["episode_epsilons"][0] == 1.0 and first["episode_epsilons"][1] == pytest.approx(0.999**20)
     assert first["episode_td_losses"][0] is None and first["episode_td_losses"][1] > 0.0
+
+
+def test_a_result_dates_every_evaluation_and_episode_end_in_trials_and_the_figure_plots_them(bar):
+    config = DQNConfig(episodes=3, max_steps=8, early_stop=False)
+    session = RefinementSession(bar, DEFAULT_START, budget=DEFAULT_BUDGET)
+    result = run_refiner(make_refiner("dqn", config), session, seed=0)
+    spent = result.history_trials
+    assert len(spent) == len(result.history) == result.evaluations and spent[-1] == result.trials_used
+    steps = np.diff([0, *spent])
+    assert set(steps) <= {0, 3} and sum(steps == 0) == result.cache_hits  # N = 3 trials, or a cache hit
+    assert len(result.episode_ends) == len(result.episode_rewards) == 3
+    assert list(result.episode_ends) == sorted(result.episode_ends) and result.episode_ends[-1] == result.trials_used
+    curve = refinement_figure(result, bar).axes[0]
+    markers = [line for line in curve.get_lines() if line.get_label().startswith("evaluated grasp")]
+    assert sorted(x for line in markers for x in line.get_xdata()) == sorted(spent)
+    assert [line.get_xdata()[0] for line in curve.get_lines() if line.get_gid() == "episode end"] == list(
+        result.episode_ends
+    )
 
 
 @pytest.mark.parametrize("name", sorted(REFINERS))

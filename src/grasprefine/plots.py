@@ -1,4 +1,4 @@
-"""Figures of a refinement (the paper's Fig. 4/5): average reward per episode and the grasps on the image.
+"""Figures of a refinement (the paper's Fig. 4/5): the search against its trials and the grasps on the image.
 
 Matplotlib is used through its object-oriented API (no pyplot state, no display needed).
 """
@@ -25,29 +25,38 @@ def middle_grasp(result: RefinementResult) -> GraspRect:
 
 
 def refinement_figure(result: RefinementResult, sim: Engine) -> Figure:
-    """Average reward per episode (or per evaluation for non-episodic refiners) above start/middle/best."""
+    """The search against its cost above the start, middle and best grasps.
+
+    Top: the score of every evaluated grasp (successful ones filled) against the simulated trials spent when it
+    was judged, the best score so far as a line, and, for a search of several episodes, each episode's end and
+    its average reward (the paper's Fig. 4/5 curve on the same axis)."""
     figure = Figure(figsize=(10, 6.5), layout="constrained")
     grid = figure.add_gridspec(2, 3, height_ratios=[1.0, 1.3])
     curve = figure.add_subplot(grid[0, :])
-    if result.episode_rewards:
-        episodes = np.arange(1, len(result.episode_rewards) + 1)
-        curve.plot(episodes, result.episode_rewards, marker="o")
-        curve.set_xlabel("episode")
-        curve.set_ylabel("average reward")
-    else:
-        scores = [score for _, score, _ in result.history]
-        curve.plot(np.arange(1, len(scores) + 1), np.maximum.accumulate(scores), label="best so far")
-        curve.plot(np.arange(1, len(scores) + 1), scores, ".", alpha=0.4, label="evaluated grasp")
-        curve.set_xlabel("grasp evaluation")
-        curve.set_ylabel("mean score")
-        curve.legend(loc="lower right")
+    spent = np.asarray(result.history_trials, dtype=float)
+    scores = np.asarray([score for _, score, _ in result.history])
+    succeeded = np.asarray([success for _, _, success in result.history], dtype=bool)
+    curve.step(spent, np.maximum.accumulate(scores), where="post", color="tab:blue", label="best score so far")
+    curve.plot(spent[~succeeded], scores[~succeeded], "o", mfc="none", color="0.45", ms=4, label="evaluated grasp")
+    curve.plot(spent[succeeded], scores[succeeded], "o", color="tab:green", ms=4, label="evaluated grasp, success")
+    if len(result.episode_ends) > 1:
+        begins = [0, *result.episode_ends[:-1]]
+        for index, (begin, end) in enumerate(zip(begins, result.episode_ends, strict=True)):
+            curve.axvline(end, color="0.8", lw=0.8, zorder=0, gid="episode end")
+            label = "episode average reward (episode ends: grey lines)" if index == 0 else None
+            curve.hlines(result.episode_rewards[index], begin, end, color="tab:orange", lw=2, label=label)
+    curve.set_xlabel("simulated trials spent by the search")
+    curve.set_ylabel("score (paper eq. 1, mean over trials)")
+    curve.set_xlim(left=0)
     curve.set_ylim(-1.05, 1.05)
     curve.grid(alpha=0.3)
+    curve.legend(loc="best", fontsize=8)
     curve.set_title(
-        f"{result.refiner} on {result.object}: {result.trials_used} trials, "
+        f"{result.refiner} on {result.object}: {len(result.history)} grasps evaluated, {result.trials_used} trials, "
         f"{'verified success' if result.verified_success else 'not verified'}"
     )
     jaw = metres_to_pixels(sim.camera, sim.config.gripper.pad_size[1], sim.camera.position[2])
+    centimetre = metres_to_pixels(sim.camera, 0.01, sim.camera.position[2])  # at the table plane
     panels = [
         ("start", result.start, result.start_result),
         ("middle", middle_grasp(result), None),
@@ -59,6 +68,9 @@ def refinement_figure(result: RefinementResult, sim: Engine) -> Figure:
         colour = (30, 144, 255) if grasp is None else OUTCOME_COLOURS[min(grasp.trials, key=lambda t: t.score).outcome]
         drawn = draw_grasps(sim.image.rgb, [rect], jaw, [colour], numbered=False)
         axis.imshow(drawn[top:bottom, left:right])
+        bar_y = (bottom - top) * 0.94
+        axis.plot([4, 4 + centimetre], [bar_y, bar_y], color="white", lw=3, solid_capstyle="butt")
+        axis.text(6 + centimetre, bar_y, "1 cm", color="white", va="center", fontsize=8)
         x, y, theta, w = rect.as_tuple()
         axis.set_title(f"{title}: ({x:.0f}, {y:.0f}, {theta:+.0f}°, {w:.0f})", fontsize=9)
         axis.set_axis_off()

@@ -24,11 +24,23 @@ class EpisodeLog:
         td_losses: mean TD loss (MSE, reward units squared) of each episode's learning steps; None for an
             episode without a learning step (the replay buffer still filling).
         epsilons: exploration rate ε at each episode's first step.
+        ends: the search's simulated trials when each recorded episode ended (cumulative; empty without a
+            session).
+        session: the session the episodes run in, whose trial count dates each episode's end (None: an
+            environment without one).
     """
 
+    session: RefinementSession | None = None
     rewards: list[float] = field(default_factory=list)
     td_losses: list[float | None] = field(default_factory=list)
     epsilons: list[float] = field(default_factory=list)
+    ends: list[int] = field(default_factory=list)
+
+    def end_episode(self, mean_reward: float) -> None:
+        """Record a finished episode's mean reward and when (in simulated trials) it ended."""
+        self.rewards.append(mean_reward)
+        if self.session is not None:
+            self.ends.append(self.session.trials_used)
 
 
 @dataclass(frozen=True)
@@ -51,6 +63,9 @@ class RefinementResult(SearchCounts):
         episode_td_losses: mean TD loss of each episode (learning refiners; None: no learning step).
         episode_epsilons: ε at the start of each episode (ε-greedy refiners; empty otherwise).
         history: every evaluation in order: ``(x, y, θ, w)``, mean score, success.
+        history_trials: the search's simulated trials after each evaluation of ``history`` (cumulative; a
+            cache hit adds none).
+        episode_ends: the search's simulated trials when each episode of ``episode_rewards`` ended.
         verification: the best grasp re-run with N fresh trials (perturbations never used in the search);
             under ``robust`` its estimate over ``verify_samples`` fresh uncertainty samples.
         objective: the name of the search's objective (``paper`` or ``robust``).
@@ -78,6 +93,8 @@ class RefinementResult(SearchCounts):
     centre_trials_used: int = 0
     centre_moves: int = 0
     verification_record: dict[str, Any] = field(default_factory=dict)
+    history_trials: tuple[int, ...] = ()
+    episode_ends: tuple[int, ...] = ()
 
     @property
     def verified_success(self) -> bool:
@@ -154,7 +171,7 @@ def run_refiner(refiner: Refiner, session: RefinementSession, seed: int = 0, ver
     """
     start = session.evaluate(session.start).result
     rng = np.random.default_rng(seed)
-    log = EpisodeLog()
+    log = EpisodeLog(session)
     if not (refiner.stops_early and session.solved):  # a start that already meets the rule needs no search
         with contextlib.suppress(BudgetExhaustedError):  # the budget ends the search like any other stop
             refiner.search(session, rng, log)
@@ -181,4 +198,6 @@ def run_refiner(refiner: Refiner, session: RefinementSession, seed: int = 0, ver
         centre_trials_used=0 if finish is None else finish.trials_used,
         centre_moves=0 if finish is None else finish.moves,
         verification_record={} if verification is None else objective.verification_columns(verification),
+        history_trials=tuple(e.trials_used for e in session.history),
+        episode_ends=tuple(log.ends),
     )

@@ -54,7 +54,7 @@ class RandomWalkRefiner(ConfiguredRefiner[RandomWalkConfig]):
                     best_offsets, best_rank = current, session.rank(result)
                 if self.config.early_stop and session.solved:
                     break
-            log.rewards.append(float(np.mean(rewards)))
+            log.end_episode(float(np.mean(rewards)))
 
 
 @dataclass(frozen=True)

@@ -237,7 +237,7 @@ def train(env: gym.Env, learner: DQNLearner, rng: np.random.Generator, log: Epis
             decays += 1
         if episode % config.target_sync_episodes == 0:
             learner.sync_target()
-        log.rewards.append(float(np.mean(rewards)))
+        log.end_episode(float(np.mean(rewards)))
         log.td_losses.append(float(np.mean(losses)) if losses else None)
         log.epsilons.append(epsilon)
         if config.early_stop and terminated:

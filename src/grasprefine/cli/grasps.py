@@ -315,7 +315,10 @@ def refine(
     as_json: JsonOpt = False,
     out: Annotated[
         Path | None,
-        typer.Option(help="Folder for refinement.png (reward curve, start/middle/best) and refinement.json (--json)."),
+        typer.Option(
+            help="Folder for refinement.png (every evaluated grasp's score against trials, start/middle/best) "
+            "and refinement.json (--json)."
+        ),
     ] = None,
     *,
     simulation: SimConfig,
