@@ -12,6 +12,7 @@ from grasprefine.fidelity.export import export_grasps
 from grasprefine.geometry import matrix_to_quaternion, quat_geodesic_angle
 from grasprefine.pipeline import RunConfig
 from grasprefine.robots import ROBOTS, get_robot
+from grasprefine.robots.base import CARRY
 from grasprefine.robots.ur5 import (
     HOME_JOINTS,
     flange_target,
@@ -40,10 +41,35 @@ def test_floating_driver_takes_the_pose_itself():
     driver = ROBOTS["floating"].driver(SimConfig())
     pose = np.array([0.01, 0.02, 0.3, 0.4])
     assert driver.joints(pose) == pytest.approx(pose)
-    lifted = pose + np.array([0.0, 0.0, 0.1, 0.0])
-    path = driver.path(pose, lifted, 4, pose)
-    assert path.shape == (4, 4) and path[-1] == pytest.approx(lifted)
-    assert path[0][2] == pytest.approx(0.325)  # the start itself is left out
+    down, lifted = pose - np.array([0.0, 0.0, 0.2, 0.0]), pose + np.array([0.0, 0.0, 0.1, 0.0])
+    motion = driver.plan(pose, down, lifted, (4, 2), lifted[None])
+    assert motion.start == pytest.approx(pose) and motion.carry == pytest.approx(lifted[None])
+    assert motion.descent.shape == (4, 4) and motion.descent[-1] == pytest.approx(down)
+    assert motion.descent[0][2] == pytest.approx(0.25)  # the start itself is left out
+    assert motion.lift.shape == (2, 4) and motion.lift[0][2] == pytest.approx(0.25)
+
+
+def test_the_ur5_plan_follows_the_straight_moves_and_the_carry_at_its_fingertips():
+    config = SimConfig(robot="ur5")
+    driver = ROBOTS["ur5"].driver(config)
+    approach, at_grasp = np.array([0.05, 0.02, 0.15, 2.9]), np.array([0.05, 0.02, 0.02, 2.9])
+    lifted = at_grasp + np.array([0.0, 0.0, 0.1, 0.0])
+    carry = lifted + np.c_[np.linspace(0.0, 0.3, 95), np.zeros((95, 3))]
+    motion = driver.plan(approach, at_grasp, lifted, (13, 50), carry)
+    assert motion.descent.shape == (13, 6) and motion.lift.shape == (50, 6) and motion.carry.shape == (95, 6)
+
+    def fingertips(joints):
+        flange = config.mount.base_pose() @ forward_kinematics(joints)
+        return (flange @ np.array([0.0, 0.0, config.mount.tcp_offset, 1.0]))[..., :3]
+
+    assert fingertips(motion.start) == pytest.approx(approach[:3], abs=1e-9)
+    assert fingertips(motion.lift[-1]) == pytest.approx(lifted[:3], abs=1e-9)  # knots are exact, between them close
+    assert fingertips(motion.carry[-1]) == pytest.approx(carry[-1, :3], abs=1e-9)
+    off_line = np.linalg.norm(fingertips(motion.descent)[:, :2] - at_grasp[:2], axis=1)
+    assert off_line.max() < 5e-4  # within half a millimetre of the vertical between the IK knots
+    steps = np.abs(np.diff(np.vstack([motion.start, motion.descent, motion.lift, motion.carry]), axis=0))
+    assert steps.max() < 0.05  # unwrapped: no joint jumps by a turn (yaw 2.9 rad is near the wrap)
+    assert driver.plan(approach, at_grasp, lifted, (13, 50), carry + np.array([0.0, 1.5, 0.0, 0.0])) == CARRY
 
 
 def test_ik_choice_is_the_solution_nearest_home():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
@@ -11,6 +12,27 @@ if TYPE_CHECKING:
     from grasprefine.sim.config import SimConfig
 
 
+APPROACH, GRASP_OR_LIFT, CARRY = "approach pose", "grasp or lift pose", "carry from"
+"""The parts of a trial's motion a robot may fail to reach (:meth:`PoseDriver.plan`)."""
+
+
+@dataclass(frozen=True)
+class TrialMotion:
+    """A trial's targets for a robot's n pose servos.
+
+    Attributes:
+        start: (n,) at the approach pose, where the trial starts.
+        descent: (steps, n), one row per physics step, straight down to the grasp pose (the start left out).
+        lift: (steps, n), straight up from the grasp pose to the lifted one.
+        carry: (steps, n) through the carry's poses (transport and shake), one per step; no rows without them.
+    """
+
+    start: np.ndarray
+    descent: np.ndarray
+    lift: np.ndarray
+    carry: np.ndarray
+
+
 class PoseDriver(Protocol):
     """Joint targets of a robot's pose servos for commanded fingertip poses (x, y, z metres; yaw radians)."""
 
@@ -18,13 +40,12 @@ class PoseDriver(Protocol):
         """Targets for ``pose``, nearest ``near`` where there is a choice, or None when it cannot be reached."""
         ...
 
-    def path(self, start: np.ndarray, end: np.ndarray, steps: int, near: np.ndarray) -> np.ndarray | None:
-        """(steps, n) targets moving from ``start`` to ``end`` in a straight line, or None if unreachable."""
-        ...
-
-    def follow(self, poses: np.ndarray, near: np.ndarray) -> np.ndarray | None:
-        """(len(poses), n) targets through ``poses`` (one per physics step), starting nearest ``near``, or None
-        if one is unreachable."""
+    def plan(
+        self, approach: np.ndarray, at_grasp: np.ndarray, lifted: np.ndarray, steps: tuple[int, int], carry: np.ndarray
+    ) -> TrialMotion | str:
+        """A trial's motion: from ``approach`` down to ``at_grasp`` in ``steps[0]`` physics steps, up to ``lifted``
+        in ``steps[1]``, then through the ``carry`` poses (k, 4; one per step); or which part it cannot reach
+        (:data:`APPROACH`, :data:`GRASP_OR_LIFT`, :data:`CARRY`)."""
         ...
 
 

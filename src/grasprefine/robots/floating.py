@@ -11,6 +11,7 @@ import numpy as np
 
 from grasprefine.grippers import get_gripper
 from grasprefine.grippers.base import position_actuator
+from grasprefine.robots.base import TrialMotion
 
 if TYPE_CHECKING:
     from grasprefine._mujoco import mujoco
@@ -29,14 +30,22 @@ class FloatingDriver:
         """The pose as targets."""
         return np.asarray(pose, dtype=float)
 
-    def path(self, start: np.ndarray, end: np.ndarray, steps: int, near: np.ndarray) -> np.ndarray:
-        """Linear interpolation, excluding ``start``."""
-        fractions = np.arange(1, steps + 1)[:, None] / steps
-        return start + (end - start) * fractions
+    def plan(
+        self, approach: np.ndarray, at_grasp: np.ndarray, lifted: np.ndarray, steps: tuple[int, int], carry: np.ndarray
+    ) -> TrialMotion:
+        """The poses as targets, the descent and lift interpolated linearly (see :meth:`PoseDriver.plan`)."""
+        return TrialMotion(
+            np.asarray(approach, dtype=float),
+            straight_line(approach, at_grasp, steps[0]),
+            straight_line(at_grasp, lifted, steps[1]),
+            np.asarray(carry, dtype=float).reshape(-1, 4),
+        )
 
-    def follow(self, poses: np.ndarray, near: np.ndarray) -> np.ndarray:
-        """The poses as targets."""
-        return np.asarray(poses, dtype=float)
+
+def straight_line(start: np.ndarray, end: np.ndarray, steps: int) -> np.ndarray:
+    """(steps, len(start)) points from ``start`` to ``end`` at equal spacing, ``start`` left out."""
+    fractions = np.arange(1, steps + 1)[:, None] / steps
+    return start + (end - start) * fractions
 
 
 class FloatingRobot:

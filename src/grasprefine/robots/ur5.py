@@ -16,6 +16,7 @@ import numpy as np
 
 from grasprefine.grippers import get_gripper
 from grasprefine.grippers.base import ARM_LINKS, GRIPPER_GROUP, position_actuator
+from grasprefine.robots.base import APPROACH, CARRY, GRASP_OR_LIFT, TrialMotion
 
 if TYPE_CHECKING:
     from grasprefine._mujoco import mujoco
@@ -45,98 +46,135 @@ JOINT_INERTIA = (1.0, 1.5, 0.4, 0.1, 0.1, 0.1)
 IK_WAYPOINTS = 4
 """Cartesian waypoints solved by IK along a straight move; joint targets are interpolated between them."""
 FOLLOW_KNOT_STEPS = 10
-"""Along a sampled path (:meth:`Ur5Driver.follow`), every this many steps a pose is solved by IK (20 ms at the 2 ms
+"""Along the carry (:meth:`Ur5Driver.plan`), every this many steps a pose is solved by IK (20 ms at the 2 ms
 step: ten knots per cycle of a 5 Hz shake); joint targets are interpolated between them."""
 
 
-def dh_transform(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
-    """Standard DH link transform ``Rz(θ) Tz(d) Tx(a) Rx(α)``."""
-    ct, st, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
-    return np.array(
-        [[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]]
-    )
+def dh_transforms(thetas: np.ndarray, links: int | np.ndarray) -> np.ndarray:
+    """Standard DH transforms ``Rz(θ) Tz(d) Tx(a) Rx(α)`` of joint angles ``thetas`` (any shape) of ``links``
+    (a link index, or indices broadcasting against ``thetas``): shape ``thetas.shape + (4, 4)``."""
+    thetas = np.asarray(thetas, dtype=float)
+    ct, st = np.cos(thetas), np.sin(thetas)
+    ca, sa, a, d = np.cos(ALPHA[links]), np.sin(ALPHA[links]), A[links], D[links]
+    out = np.zeros((*thetas.shape, 4, 4))
+    out[..., 0, 0], out[..., 0, 1], out[..., 0, 2], out[..., 0, 3] = ct, -st * ca, st * sa, a * ct
+    out[..., 1, 0], out[..., 1, 1], out[..., 1, 2], out[..., 1, 3] = st, ct * ca, -ct * sa, a * st
+    out[..., 2, 1], out[..., 2, 2], out[..., 2, 3] = sa, ca, d
+    out[..., 3, 3] = 1.0
+    return out
 
 
 def forward_kinematics(joints: np.ndarray) -> np.ndarray:
-    """The flange pose (4×4) in the base frame for six joint angles."""
-    pose = np.eye(4)
-    for i, theta in enumerate(np.asarray(joints, dtype=float)):
-        pose = pose @ dh_transform(theta, D[i], A[i], ALPHA[i])
-    return pose
+    """The flange pose (4×4) in the base frame for six joint angles; for an (n, 6) array, the n poses (n, 4, 4)."""
+    joints = np.asarray(joints, dtype=float)
+    links = dh_transforms(np.atleast_2d(joints), np.arange(6))
+    pose = links[:, 0]
+    for link in range(1, 6):
+        pose = pose @ links[:, link]
+    return pose if joints.ndim == 2 else pose[0]
 
 
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
+def _rigid_inverse(transforms: np.ndarray) -> np.ndarray:
+    """The inverses of rigid transforms (..., 4, 4): rotation transposed, translation rotated back."""
+    inverse = np.zeros_like(transforms)
+    rotation_t = np.swapaxes(transforms[..., :3, :3], -1, -2)
+    inverse[..., :3, :3] = rotation_t
+    inverse[..., :3, 3] = -(rotation_t @ transforms[..., :3, 3, None])[..., 0]
+    inverse[..., 3, 3] = 1.0
+    return inverse
+
+
+def _wrap(angles: np.ndarray) -> np.ndarray:
+    return (angles + math.pi) % (2 * math.pi) - math.pi
+
+
+def _clipped(values: np.ndarray) -> np.ndarray:
+    return np.clip(values, -1.0, 1.0)
+
+
+def solve_branches(targets: np.ndarray, tolerance: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+    """The eight closed-form branches (shoulder left/right × wrist up/down × elbow up/down) of every flange pose
+    of ``targets`` (k, 4, 4), base frame, solved together as arrays: joints (k, 8, 6), each in [−π, π), and
+    which of them are solutions (k, 8).
+
+    A branch whose cosine leaves [−1, 1] by more than ``tolerance`` is out of reach; every solution is checked
+    by forward kinematics (to 1e-6)."""
+    targets = np.asarray(targets, dtype=float).reshape(-1, 4, 4)
+    count = len(targets)
+    rotation, position = targets[:, :3, :3], targets[:, :3, 3]
+    wrist = position - D[5] * rotation[:, :, 2]  # origin of frame 5
+    radius = np.hypot(wrist[:, 0], wrist[:, 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        phi = np.arccos(_clipped(D[3] / radius))
+    psi = np.arctan2(wrist[:, 1], wrist[:, 0])
+    shoulder = np.stack([psi + phi + math.pi / 2, psi - phi + math.pi / 2], axis=1)  # (k, 2)
+    cos5 = (position[:, :1] * np.sin(shoulder) - position[:, 1:2] * np.cos(shoulder) - D[3]) / D[5]
+    reachable = np.repeat((np.abs(cos5) <= 1 + tolerance) & (radius >= abs(D[3]) - tolerance)[:, None], 2, axis=1)
+    theta1 = np.repeat(shoulder, 2, axis=1).ravel()  # shoulder × wrist: (4k,)
+    theta5 = np.stack([np.arccos(_clipped(cos5)), -np.arccos(_clipped(cos5))], axis=2).ravel()
+    rows = np.repeat(np.arange(count), 4)
+    s1, c1, s5 = np.sin(theta1), np.cos(theta1), np.sin(theta5)
+    r = rotation[rows]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        theta6 = np.where(  # at the wrist singularity joints 4 and 6 align, and any split works
+            np.abs(s5) < 1e-9,
+            0.0,
+            np.arctan2((-r[:, 0, 1] * s1 + r[:, 1, 1] * c1) / s5, (r[:, 0, 0] * s1 - r[:, 1, 0] * c1) / s5),
+        )
+    wrist_links = dh_transforms(np.stack([theta5, theta6], axis=1), np.array([4, 5]))
+    wrist_chain = wrist_links[:, 0] @ wrist_links[:, 1]
+    t14 = _rigid_inverse(dh_transforms(theta1, 0)) @ targets[rows] @ _rigid_inverse(wrist_chain)
+    px, pz = t14[:, 0, 3], t14[:, 1, 3]
+    reach_sq = px * px + pz * pz
+    cos3 = (reach_sq - A[1] ** 2 - A[2] ** 2) / (2 * A[1] * A[2])
+    reachable = reachable.ravel() & (np.abs(cos3) <= 1 + tolerance)
+    branch = np.repeat(np.arange(4 * count), 2)  # × elbow: (8k,)
+    theta3 = np.stack([np.arccos(_clipped(cos3)), -np.arccos(_clipped(cos3))], axis=1).ravel()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        theta2 = np.arctan2(-pz[branch], -px[branch]) - np.arcsin(
+            _clipped(-A[2] * np.sin(theta3) / np.sqrt(reach_sq[branch]))
+        )
+    arm_links = dh_transforms(np.stack([theta2, theta3], axis=1), np.array([1, 2]))
+    t34 = _rigid_inverse(arm_links[:, 0] @ arm_links[:, 1]) @ t14[branch]
+    theta4 = np.arctan2(t34[:, 1, 0], t34[:, 0, 0])
+    joints = _wrap(np.stack([theta1[branch], theta2, theta3, theta4, theta5[branch], theta6[branch]], axis=1))
+    valid = np.repeat(reachable, 2) & np.isfinite(joints).all(axis=1)
+    valid[valid] &= np.isclose(forward_kinematics(joints[valid]), targets[rows[branch]][valid], atol=1e-6).all(
+        axis=(1, 2)
+    )
+    return joints.reshape(count, 8, 6), valid.reshape(count, 8)
 
 
 def inverse_kinematics(target: np.ndarray, tolerance: float = 1e-9) -> list[np.ndarray]:
-    """All joint solutions (each in (−π, π]) whose flange pose is ``target`` (4×4, base frame).
-
-    An empty list means the pose is out of reach.
-    """
-    target = np.asarray(target, dtype=float)
-    wrist = target @ np.array([0.0, 0.0, -D[5], 1.0])  # origin of frame 5
-    radius = math.hypot(wrist[0], wrist[1])
-    if radius < abs(D[3]) - tolerance:
-        return []
-    psi = math.atan2(wrist[1], wrist[0])
-    phi = math.acos(max(-1.0, min(1.0, D[3] / radius)))
-    inverse = np.linalg.inv(target)
-    solutions = []
-    for theta1 in (psi + phi + math.pi / 2, psi - phi + math.pi / 2):
-        s1, c1 = math.sin(theta1), math.cos(theta1)
-        cos5 = (target[0, 3] * s1 - target[1, 3] * c1 - D[3]) / D[5]
-        if abs(cos5) > 1 + tolerance:
-            continue
-        for theta5 in (math.acos(max(-1.0, min(1.0, cos5))), -math.acos(max(-1.0, min(1.0, cos5)))):
-            s5 = math.sin(theta5)
-            if abs(s5) < 1e-9:
-                theta6 = 0.0  # wrist singularity: joints 4 and 6 align, any split works
-            else:
-                theta6 = math.atan2(
-                    (-inverse[1, 0] * s1 + inverse[1, 1] * c1) / s5, (inverse[0, 0] * s1 - inverse[0, 1] * c1) / s5
-                )
-            t01 = dh_transform(theta1, D[0], A[0], ALPHA[0])
-            t45 = dh_transform(theta5, D[4], A[4], ALPHA[4])
-            t56 = dh_transform(theta6, D[5], A[5], ALPHA[5])
-            t14 = np.linalg.inv(t01) @ target @ np.linalg.inv(t45 @ t56)
-            px, pz = t14[0, 3], t14[1, 3]
-            reach_sq = px * px + pz * pz
-            cos3 = (reach_sq - A[1] ** 2 - A[2] ** 2) / (2 * A[1] * A[2])
-            if abs(cos3) > 1 + tolerance:
-                continue
-            for theta3 in (math.acos(max(-1.0, min(1.0, cos3))), -math.acos(max(-1.0, min(1.0, cos3)))):
-                theta2 = math.atan2(-pz, -px) - math.asin(
-                    max(-1.0, min(1.0, -A[2] * math.sin(theta3) / math.sqrt(reach_sq)))
-                )
-                t13 = dh_transform(theta2, D[1], A[1], ALPHA[1]) @ dh_transform(theta3, D[2], A[2], ALPHA[2])
-                t34 = np.linalg.inv(t13) @ t14
-                theta4 = math.atan2(t34[1, 0], t34[0, 0])
-                joints = np.array([_wrap(v) for v in (theta1, theta2, theta3, theta4, theta5, theta6)])
-                if np.allclose(forward_kinematics(joints), target, atol=1e-6):
-                    solutions.append(joints)
-    return solutions
+    """All joint solutions (each in [−π, π)) whose flange pose is ``target`` (4×4, base frame); an empty list
+    means the pose is out of reach (:func:`solve_branches`)."""
+    joints, valid = solve_branches(target, tolerance)
+    return list(joints[0][valid[0]])
 
 
-def nearest_solution(solutions: list[np.ndarray], reference: np.ndarray = HOME_JOINTS) -> np.ndarray:
+def nearest_solution(solutions: list[np.ndarray] | np.ndarray, reference: np.ndarray = HOME_JOINTS) -> np.ndarray:
     """The joint solution nearest ``reference`` (sum of each joint's wrapped angle difference, radians)."""
-    return min(solutions, key=lambda q: float(np.abs(np.angle(np.exp(1j * (q - reference)))).sum()))
+    candidates = np.asarray(solutions, dtype=float)
+    distances = np.abs(_wrap(candidates - reference)).sum(axis=1)
+    return candidates[int(np.argmin(distances))]
 
 
-def top_down_grasp_pose(position: np.ndarray, yaw: float) -> np.ndarray:
+def top_down_grasp_pose(position: np.ndarray, yaw: float | np.ndarray) -> np.ndarray:
     """The gripper frame of a top-down grasp in the world: origin at the fingertip centre, z down, x along
-    the closing axis (world yaw ``yaw``)."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    pose = np.eye(4)
-    pose[:3, 0] = [c, s, 0.0]
-    pose[:3, 1] = [s, -c, 0.0]
-    pose[:3, 2] = [0.0, 0.0, -1.0]
-    pose[:3, 3] = position
+    the closing axis (world yaw ``yaw``); for positions (k, 3) and yaws (k,), the k frames (k, 4, 4)."""
+    position = np.asarray(position, dtype=float)
+    c, s = np.cos(yaw), np.sin(yaw)
+    pose = np.zeros((*position.shape[:-1], 4, 4))
+    pose[..., 0, 0], pose[..., 1, 0] = c, s
+    pose[..., 0, 1], pose[..., 1, 1] = s, -c
+    pose[..., 2, 2], pose[..., 3, 3] = -1.0, 1.0
+    pose[..., :3, 3] = position
     return pose
 
 
 def flange_target(grasp_pose_world: np.ndarray, mount: ArmMount) -> np.ndarray:
-    """The flange pose, in the arm's base frame, that puts the fingertips at ``grasp_pose_world``."""
+    """The flange pose, in the arm's base frame, that puts the fingertips at ``grasp_pose_world`` (4×4, or
+    (k, 4, 4) for k poses)."""
     tcp = np.eye(4)
     tcp[2, 3] = mount.tcp_offset
     return np.linalg.inv(mount.base_pose()) @ grasp_pose_world @ np.linalg.inv(tcp)
@@ -151,40 +189,50 @@ class Ur5Driver:
     def joints(self, pose: np.ndarray, near: np.ndarray | None = None) -> np.ndarray | None:
         """The IK solution nearest ``near`` (default: home), or None out of reach."""
         x, y, z, yaw = (float(v) for v in pose)
-        solutions = inverse_kinematics(flange_target(top_down_grasp_pose(np.array([x, y, z]), yaw), self.mount))
-        if not solutions:
+        joints, valid = solve_branches(flange_target(top_down_grasp_pose(np.array([x, y, z]), yaw), self.mount))
+        if not valid[0].any():
             return None
-        return nearest_solution(solutions, HOME_JOINTS if near is None else near)
+        return nearest_solution(joints[0][valid[0]], HOME_JOINTS if near is None else near)
 
-    def path(self, start: np.ndarray, end: np.ndarray, steps: int, near: np.ndarray) -> np.ndarray | None:
-        """IK at :data:`IK_WAYPOINTS` points of the straight move, each nearest the previous; joint-space
-        interpolation between them (unwrapped, so no joint turns the long way round)."""
-        fractions = np.linspace(0.0, 1.0, IK_WAYPOINTS + 1)[1:]
-        knots = start + (end - start) * fractions[:, None]
-        return self._interpolated(knots, fractions, near, np.arange(1, steps + 1) / steps)
+    def plan(
+        self, approach: np.ndarray, at_grasp: np.ndarray, lifted: np.ndarray, steps: tuple[int, int], carry: np.ndarray
+    ) -> TrialMotion | str:
+        """The trial's motion (see :meth:`PoseDriver.plan`) from one batch of inverse kinematics
+        (:func:`solve_branches`): the approach pose's solution nearest home, then knots along the motion, each
+        nearest the one before and unwrapped onto it (no joint turns the long way round), with joint-space
+        interpolation between them: :data:`IK_WAYPOINTS` along the descent and along the lift, and along the
+        carry every :data:`FOLLOW_KNOT_STEPS`-th pose and the last."""
+        fractions = np.linspace(0.0, 1.0, IK_WAYPOINTS + 1)[1:, None]
+        carry = np.asarray(carry, dtype=float).reshape(-1, 4)
+        carried = np.unique(np.r_[np.arange(FOLLOW_KNOT_STEPS - 1, len(carry), FOLLOW_KNOT_STEPS), len(carry) - 1])
+        carried = carried[carried >= 0]
+        descent_knots = approach + (at_grasp - approach) * fractions
+        lift_knots = at_grasp + (lifted - at_grasp) * fractions
+        knots = np.vstack([approach, descent_knots, lift_knots, carry[carried]])
+        parts = [APPROACH] + [GRASP_OR_LIFT] * (2 * IK_WAYPOINTS) + [CARRY] * len(carried)
+        joints, valid = solve_branches(flange_target(top_down_grasp_pose(knots[:, :3], knots[:, 3]), self.mount))
+        if not valid[0].any():
+            return APPROACH
+        chain = [nearest_solution(joints[0][valid[0]], HOME_JOINTS)]
+        for candidates, ok, part in zip(joints[1:], valid[1:], parts[1:], strict=True):
+            if not ok.any():
+                return part
+            moves = _wrap(candidates[ok] - chain[-1])
+            chain.append(chain[-1] + moves[int(np.argmin(np.abs(moves).sum(axis=1)))])
+        descent_end, lift_end = 1 + IK_WAYPOINTS, 1 + 2 * IK_WAYPOINTS
+        along = np.r_[0.0, fractions[:, 0]]
+        return TrialMotion(
+            chain[0],
+            _interpolated(chain[:descent_end], along, np.arange(1, steps[0] + 1) / steps[0]),
+            _interpolated(chain[descent_end - 1 : lift_end], along, np.arange(1, steps[1] + 1) / steps[1]),
+            _interpolated(chain[lift_end - 1 :], np.r_[0.0, carried + 1.0], np.arange(1.0, len(carry) + 1.0)),
+        )
 
-    def follow(self, poses: np.ndarray, near: np.ndarray) -> np.ndarray | None:
-        """IK at every :data:`FOLLOW_KNOT_STEPS`-th pose and the last, each nearest the previous; joint-space
-        interpolation between them."""
-        if len(poses) == 0:
-            return np.zeros((0, len(near)))
-        at = np.unique(np.r_[np.arange(FOLLOW_KNOT_STEPS - 1, len(poses), FOLLOW_KNOT_STEPS), len(poses) - 1])
-        return self._interpolated(poses[at], at + 1.0, near, np.arange(1.0, len(poses) + 1.0))
 
-    def _interpolated(
-        self, knot_poses: np.ndarray, knot_times: np.ndarray, near: np.ndarray, times: np.ndarray
-    ) -> np.ndarray | None:
-        """Joint targets at ``times`` through the IK solutions of ``knot_poses`` at ``knot_times`` (starting from
-        ``near`` at time 0), or None when a knot is out of reach."""
-        knots = [np.asarray(near, dtype=float)]
-        for pose in knot_poses:
-            solution = self.joints(pose, knots[-1])
-            if solution is None:
-                return None
-            knots.append(knots[-1] + np.angle(np.exp(1j * (solution - knots[-1]))))
-        knots_array = np.array(knots)
-        knot_t = np.r_[0.0, knot_times]
-        return np.stack([np.interp(times, knot_t, knots_array[:, j]) for j in range(knots_array.shape[1])], axis=1)
+def _interpolated(knots: list[np.ndarray], knot_times: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Joint targets at ``times``, linear in joint space between ``knots`` at ``knot_times``: (len(times), 6)."""
+    values = np.array(knots)
+    return np.stack([np.interp(times, knot_times, values[:, j]) for j in range(values.shape[1])], axis=1)
 
 
 class Ur5Robot:

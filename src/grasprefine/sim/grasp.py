@@ -19,6 +19,7 @@ import numpy as np
 from grasprefine._mujoco import mujoco, new_warnings, warning_counts
 from grasprefine.geometry import quat_geodesic_angle
 from grasprefine.robots import get_robot
+from grasprefine.robots.base import APPROACH, CARRY
 from grasprefine.sim.carry import HOLD, LIFT, SHAKE, TRANSPORT, ShakeConfig
 from grasprefine.sim.config import SimConfig, TrialConfig
 from grasprefine.sim.scene import SceneIds
@@ -130,7 +131,7 @@ class TrialRunner:
 
     def _reset(self, grasp: WorldGrasp, perturbation: Perturbation) -> str | None:
         """Restore the resting state, apply the perturbation, place the gripper at the approach pose and plan
-        the descent and the lift; the reason the robot cannot reach them, if it cannot."""
+        the descent, the lift and the carry; the reason the robot cannot reach them, if it cannot."""
         model, data, ids = self.model, self.data, self.ids
         mujoco.mj_setState(model, data, self._settled, STATE_SPEC)
         model.geom_friction[self._friction_geoms, 0] = self._base_friction * perturbation.friction_scale
@@ -141,27 +142,19 @@ class TrialRunner:
         approach = np.array([x, y, grasp.approach_height, yaw])
         at_grasp = np.array([x, y, grasp.position[2], yaw])
         lifted = np.array([x, y, grasp.position[2] + self.config.trial.lift_height, yaw])
-        start = self._driver.joints(approach)
-        if start is None:
-            return f"unreachable by the {self.config.robot} robot: approach pose {np.round(approach, 3).tolist()}"
         trial, dt = self.config.trial, self._dt
         descent_steps = max(1, math.ceil(abs(grasp.approach_height - grasp.position[2]) / (trial.descend_speed * dt)))
         lift_steps = max(1, math.ceil(trial.lift_height / (trial.lift_speed * dt)))
-        self._descent = self._driver.path(approach, at_grasp, descent_steps, start)
-        self._lift = (
-            None if self._descent is None else self._driver.path(at_grasp, lifted, lift_steps, self._descent[-1])
-        )
-        if self._descent is None or self._lift is None:
-            return f"unreachable by the {self.config.robot} robot: grasp or lift pose {np.round(at_grasp, 3).tolist()}"
-        self._carry = self._driver.follow(lifted + self._transport, self._lift[-1])
-        if self._carry is None:
-            where = np.round(lifted, 3).tolist()
-            return f"unreachable by the {self.config.robot} robot: carrying the object from {where}"
-        data.qpos[ids.pose_qpos] = start
+        motion = self._driver.plan(approach, at_grasp, lifted, (descent_steps, lift_steps), lifted + self._transport)
+        if isinstance(motion, str):
+            where = {APPROACH: approach, CARRY: lifted}.get(motion, at_grasp)
+            return f"unreachable by the {self.config.robot} robot: {motion} {np.round(where, 3).tolist()}"
+        self._descent, self._lift, self._carry = motion.descent, motion.lift, motion.carry
+        data.qpos[ids.pose_qpos] = motion.start
         data.qpos[ids.finger_qpos] = grasp.opening / 2.0
         data.qvel[ids.pose_qvel] = 0.0
         data.qvel[ids.finger_qvel] = 0.0
-        data.ctrl[ids.pose_actuators] = start
+        data.ctrl[ids.pose_actuators] = motion.start
         data.ctrl[ids.opening_actuator] = grasp.opening
         self._warnings_before = warning_counts(data)
         return None
