@@ -5,19 +5,21 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import warnings
 
 import numpy as np
 import pytest
 import torch
 
 from grasprefine.agents import REFINERS, LearnedConfig, LearnedRefiner, make_refiner, run_refiner
-from grasprefine.agents.learned import PhysicsMismatchWarning, check_physics
+from grasprefine.agents.learned import ObjectiveMismatchWarning, PhysicsMismatchWarning, check_physics
 from grasprefine.envs import DEFAULT_OBJECT, DEFAULT_START, EnvConfig, GraspRefineEnv
 from grasprefine.learning.crop import grasp_crop
-from grasprefine.learning.dataset import DatasetConfig, build_dataset
+from grasprefine.learning.dataset import DatasetConfig, build_dataset, load_split
 from grasprefine.learning.model import ModelError, default_model_path, load_model, save_model
-from grasprefine.learning.training import TrainConfig, auc, flip, train, write_training
-from grasprefine.objectives import PaperObjective
+from grasprefine.learning.training import TrainConfig, auc, calibration, flip, train, write_training
+from grasprefine.objectives import PaperObjective, RobustObjective
+from grasprefine.objectives.robust import RobustConfig
 from grasprefine.refinement import Action, RefinementSession
 from grasprefine.sim import SimConfig
 
@@ -66,6 +68,55 @@ def test_model_file_round_trips_with_its_curves_and_record(tiny_model):
     crops, openings = rng.uniform(0, 0.05, (5, 64, 64)), rng.uniform(0.02, 0.1, 5)
     for a, b in zip(loaded.net.predict(crops, openings), result.model.net.predict(crops, openings), strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_calibration_bins_predictions_and_weighs_each_bins_gap_by_its_grasps():
+    record = calibration(np.array([0.05, 0.15, 0.95, 1.0]), np.array([0.0, 1.0, 1.0, 0.0]))
+    assert [(b["low"], b["grasps"]) for b in record["bins"]] == [(0.0, 1), (0.1, 1), (0.9, 2)]  # 1.0: last bin
+    assert record["bins"][2]["predicted"] == pytest.approx(0.975) and record["bins"][2]["observed"] == 0.5
+    assert record["ece"] == pytest.approx((0.05 + 0.85 + 2 * 0.475) / 4)
+    assert calibration(np.zeros(0), np.zeros(0)) == {"bins": [], "ece": None}
+
+
+def test_a_robust_model_learns_the_robust_rate_and_records_its_objective_and_calibration(tmp_path, tiny_data):
+    folder = tmp_path / "robust"
+    labels = RobustConfig(min_samples=5, max_samples=5, batch=5)
+    config = DatasetConfig(candidates_per_object=1, grasps_per_candidate=3, robust=labels)
+    build_dataset(folder, ["urdfs:0", "urdfs:700"], config, seed=0, progress=False)
+    result = train(folder, dataclasses.replace(QUICK, objective="robust"), seed=1, progress=False)
+    record = result.model.training
+    assert record["objective"] == result.model.objective == "robust" and result.model.world == "paper"
+    validation = load_split(folder, "val")
+    assert validation.robust_p is not None
+    assert np.allclose(validation.robust_p * 5, np.round(validation.robust_p * 5))  # successes of 5 samples
+    bins = record["calibration"]["bins"]
+    assert sum(b["grasps"] for b in bins) == len(validation) == 3
+    observed = sum(b["observed"] * b["grasps"] for b in bins) / 3
+    assert observed == pytest.approx(float(validation.robust_p.mean()), abs=1e-6)  # the rate, not the 0/1 label
+    paths = write_training(result, tmp_path / "model")
+    assert paths["calibration"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(ValueError, match="has no robust labels: build it with `grasprefine dataset grasps --robust`"):
+        train(tiny_data, dataclasses.replace(QUICK, objective="robust"), progress=False)
+    with pytest.raises(ValueError, match="objective must be one of 'paper', 'robust', got 'other'"):
+        TrainConfig(objective="other")
+
+
+def test_the_refiner_takes_the_model_of_its_world_and_objective_or_says_it_has_none(bar_sim):
+    refiner = LearnedRefiner()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert refiner.model_for("paper", "paper") is refiner.model  # the shipped one, loaded once
+    with pytest.warns(ObjectiveMismatchWarning, match="no learned model ships for the realistic world and the robust"):
+        assert refiner.model_for("realistic", "robust") is refiner.model
+    assert refiner.model.objective == "paper"
+    session = RefinementSession(bar_sim, DEFAULT_START, RobustObjective(RobustConfig(max_samples=10)), budget=20)
+    with pytest.warns(ObjectiveMismatchWarning) as caught:
+        run_refiner(refiner, session, seed=0, verify=False)
+    said = sorted(str(w.message).split(":")[0] for w in caught)
+    assert said == [
+        "no learned model ships for the paper world and the robust objective",
+        "the learned model learned the paper objective, this search is for the robust objective",
+    ]
 
 
 def test_model_errors_are_one_clear_line(tmp_path):

@@ -35,12 +35,19 @@ class PhysicsMismatchWarning(UserWarning):
     """The model was trained on simulations under other settings than the session's."""
 
 
+class ObjectiveMismatchWarning(UserWarning):
+    """The model learned another objective than the session's (e.g. the paper's N-trial success, searched for
+    robust success), or no shipped model matches the session's world and objective."""
+
+
 @dataclass(frozen=True)
 class LearnedConfig:
     """Settings of :class:`LearnedRefiner`.
 
     Attributes:
-        model_path: the model file (None: the pretrained model shipped with the package).
+        model_path: the model file (None: the pretrained model shipped with the package for the session's world
+            and objective, :data:`~grasprefine.learning.model.SHIPPED_MODELS`; the paper world's where none
+            ships, with an :class:`ObjectiveMismatchWarning`).
         proposals: grasps scored by the network per iteration.
         per_iteration: grasps simulated per iteration.
         offset: half-widths of the neighbourhood of ``s_init`` that uniform proposals cover
@@ -83,17 +90,32 @@ class LearnedRefiner(ConfiguredRefiner[LearnedConfig]):
 
     def __init__(self, config: LearnedConfig | None = None) -> None:
         super().__init__(config)
-        self._model: SavedModel | None = None
+        self._models: dict[Path, SavedModel] = {}
 
     @property
     def model(self) -> SavedModel:
-        """The :class:`~grasprefine.learning.model.SavedModel` in use (loaded on first use)."""
-        if self._model is None:
-            from grasprefine.learning.model import load_model
+        """The configured model, or the one shipped for the paper world (loaded on first use)."""
+        return self.model_for("paper", "paper")
 
-            path = None if self.config.model_path is None else Path(self.config.model_path)
-            self._model = load_model(path)
-        return self._model
+    def model_for(self, world: str, objective: str) -> SavedModel:
+        """The model for a session in ``world`` under ``objective``: the configured file, else the shipped one
+        for them, else the paper world's with an :class:`ObjectiveMismatchWarning` (each loaded once)."""
+        from grasprefine.learning.model import default_model_path, load_model, shipped_model_path
+
+        path = None if self.config.model_path is None else Path(self.config.model_path)
+        if path is None:
+            path = shipped_model_path(world, objective)
+        if path is None:
+            warnings.warn(
+                f"no learned model ships for the {world} world and the {objective} objective: using the paper "
+                "world's (trained on the paper objective); build one for them: see docs/learned.md",
+                ObjectiveMismatchWarning,
+                stacklevel=3,
+            )
+            path = default_model_path()
+        if path not in self._models:
+            self._models[path] = load_model(path)
+        return self._models[path]
 
     def search(self, session: RefinementSession, rng: np.random.Generator, log: EpisodeLog) -> None:
         """Propose, simulate the best, correct, repeat until solved or the budget is spent (see :class:`Refiner`)."""
@@ -104,9 +126,11 @@ class LearnedRefiner(ConfiguredRefiner[LearnedConfig]):
         """The search of :meth:`search`, under its thread setting."""
         from grasprefine.learning.crop import grasp_crops, opening_m
 
-        config, model, sim = self.config, self.model, session.simulator
+        config, sim = self.config, session.simulator
+        model = self.model_for(sim.config.world, session.objective.name)
         depth = sim.sensed_depth(session.seed)  # what the labeller saw: the world's sensor, if it models one
         check_physics(model.settings_digest, sim.config.digest)
+        check_objective(model.objective, session.objective.name)
         lattice = session.lattice()
         start = np.array(session.start.as_tuple())
         mean, std = start.copy(), np.array(config.initial_std)
@@ -193,6 +217,17 @@ def _pick(
         if len(chosen) == config.per_iteration:
             break
     return chosen
+
+
+def check_objective(model_objective: str, session_objective: str) -> None:
+    """Warn (:class:`ObjectiveMismatchWarning`) when a model that learned one objective serves a search for another."""
+    if model_objective != session_objective:
+        warnings.warn(
+            f"the learned model learned the {model_objective} objective, this search is for the {session_objective} "
+            "objective: its probabilities are not what the search needs (train one: see docs/learned.md)",
+            ObjectiveMismatchWarning,
+            stacklevel=3,
+        )
 
 
 def check_physics(model_digest: str, session_digest: str) -> None:

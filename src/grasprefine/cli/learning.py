@@ -136,17 +136,29 @@ def dataset_grasps(
 @command
 def train(
     data: Annotated[Path, typer.Option(help="Grasp dataset folder (of `dataset grasps`).")],
-    out: Annotated[Path, typer.Option(help="Folder to write model.pt, curves.png and training.json into.")],
+    out: Annotated[
+        Path, typer.Option(help="Folder to write model.pt, curves.png, calibration.png and training.json into.")
+    ],
     seed: Annotated[int, typer.Option(min=0, help="Seed of the initial weights, the batch order and the flips.")] = 0,
     epochs: Annotated[int, typer.Option(min=1, help="Passes over the training grasps.")] = TrainConfig().epochs,
+    objective: Annotated[
+        str,
+        typer.Option(
+            help="What the network learns: paper (success in all N trials) or robust (the robust success rate; "
+            "a dataset built with --robust)."
+        ),
+    ] = TrainConfig().objective,
     as_json: JsonOpt = False,
 ) -> None:
     """Train the grasp-quality network on a dataset's train objects, validated on its val objects."""
     from grasprefine.learning.training import train as train_model
     from grasprefine.learning.training import write_training
 
-    config = TrainConfig(epochs=epochs)
-    result = train_model(data, config, seed=seed)
+    try:
+        config = TrainConfig(epochs=epochs, objective=objective)
+        result = train_model(data, config, seed=seed)
+    except ValueError as error:
+        fail(str(error))
     paths = write_training(result, out)
     payload = {name: str(path) for name, path in paths.items()} | result.to_dict()
     grasps, objects = payload["grasps"], payload["objects"]
@@ -157,7 +169,8 @@ def train(
             f"{paths['model']}: trained on {grasps['train']} grasps of {objects['train']} objects in "
             f"{result.seconds:.0f} s; best epoch {payload['best_epoch']} of {len(result.history['train_loss'])} on "
             f"{grasps['val']} grasps of {objects['val']} unseen objects: loss {payload['val_loss']:.3f}, accuracy "
-            f"{payload['val_accuracy']:.3f}, ROC AUC {payload['val_auc']:.3f}; settings digest "
-            f"{payload['settings_digest']}; curves {paths['curves']}"
+            f"{payload['val_accuracy']:.3f}, ROC AUC {payload['val_auc']:.3f}, expected calibration error "
+            f"{payload['val_ece']:.3f} ({payload['objective']} objective); settings digest "
+            f"{payload['settings_digest']}; curves {paths['curves']}, reliability diagram {paths['calibration']}"
         ],
     )

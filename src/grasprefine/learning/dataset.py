@@ -336,6 +336,8 @@ class GraspArrays:
         score: (K,) float32 mean scores.
         object_index: (K,) int, index into ``objects`` of each grasp's object.
         objects: the objects, in shard order.
+        robust_p: (K,) float32 robust success rates over the uncertainty samples (None: the dataset was built
+            without robust labels, or has no grasps).
     """
 
     crops: np.ndarray
@@ -344,6 +346,7 @@ class GraspArrays:
     score: np.ndarray
     object_index: np.ndarray
     objects: tuple[str, ...]
+    robust_p: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.success)
@@ -368,7 +371,9 @@ def load_split(folder: Path, split: str) -> GraspArrays:
     """Every grasp of the objects of ``split`` in the dataset at ``folder``."""
     manifest = read_manifest(folder)
     objects = tuple(spec for spec, entry in manifest["objects"].items() if entry["split"] == split)
+    robust = manifest["dataset_config"].get("robust") is not None
     parts: dict[str, list[np.ndarray]] = {"crops": [], "opening_m": [], "success": [], "score": [], "object": []}
+    parts |= {"robust_p": []} if robust else {}
     for index, spec in enumerate(objects):
         with np.load(folder / "shards" / manifest["objects"][spec]["shard"]) as shard:
             parts["crops"].append(shard["crops"].astype(np.float32))
@@ -376,9 +381,13 @@ def load_split(folder: Path, split: str) -> GraspArrays:
             parts["success"].append(shard["success"].astype(np.float32))
             parts["score"].append(shard["score"])
             parts["object"].append(np.full(len(shard["success"]), index))
+            if robust:
+                parts["robust_p"].append(shard["robust_p"])
     size = manifest["dataset_config"]["crop"]["size"]
     if not objects:
         return GraspArrays(np.zeros((0, size, size), np.float32), *(np.zeros(0, np.float32),) * 3, np.zeros(0, int), ())
     return GraspArrays(
-        *(np.concatenate(parts[k]) for k in ("crops", "opening_m", "success", "score", "object")), objects
+        *(np.concatenate(parts[k]) for k in ("crops", "opening_m", "success", "score", "object")),
+        objects,
+        np.concatenate(parts["robust_p"]) if robust else None,
     )

@@ -105,6 +105,16 @@ class SavedModel:
     sim_config: dict[str, Any] = field(default_factory=dict)
     training: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def world(self) -> str:
+        """The world its training data were simulated in (``paper`` for models older than worlds)."""
+        return str(self.sim_config.get("world", "paper"))
+
+    @property
+    def objective(self) -> str:
+        """The objective it learned (``paper``: success in all N trials; ``robust``: the robust success rate)."""
+        return str(self.training.get("objective", "paper"))
+
 
 def save_model(path: Path, model: SavedModel) -> None:
     """Write ``model`` to ``path`` (parents created)."""
@@ -124,8 +134,23 @@ def save_model(path: Path, model: SavedModel) -> None:
     )
 
 
+SHIPPED_MODELS: dict[tuple[str, str], str] = {("paper", "paper"): "default.pt"}
+"""The pretrained models inside the package (``grasprefine/learning/models/``), by the world and the objective
+they were trained for."""
+
+
+def shipped_model_path(world: str, objective: str) -> Path | None:
+    """The package's model for ``world`` and ``objective`` (:data:`SHIPPED_MODELS`), or None if none ships."""
+    name = SHIPPED_MODELS.get((world, objective))
+    return None if name is None else _packaged(name)
+
+
+def _packaged(name: str) -> Path:
+    return Path(str(importlib.resources.files("grasprefine.learning") / "models" / name))
+
+
 def load_model(path: Path | None = None) -> SavedModel:
-    """The model at ``path`` (None: the pretrained model shipped with the package).
+    """The model at ``path`` (None: the pretrained model shipped with the package for the paper world).
 
     Raises:
         ModelError: no such file, or not a model of this format.
@@ -145,5 +170,6 @@ def load_model(path: Path | None = None) -> SavedModel:
 
 
 def default_model_path() -> Path:
-    """The pretrained model shipped inside the package (``grasprefine/learning/models/default.pt``)."""
-    return Path(str(importlib.resources.files("grasprefine.learning") / "models" / "default.pt"))
+    """The pretrained model shipped inside the package for the paper world and objective
+    (``grasprefine/learning/models/default.pt``)."""
+    return _packaged(SHIPPED_MODELS[("paper", "paper")])

@@ -1,7 +1,12 @@
 """Training the grasp-quality network on a dataset's ``train`` objects, validated on its ``val`` objects.
 
-Loss: binary cross-entropy of success (all N trials) plus ``score_weight`` × the squared error of the mean
-score. Augmentation: each crop is flipped along either axis at random; both flips are symmetries of a
+Loss: binary cross-entropy of the success head against the objective's target plus ``score_weight`` × the
+squared error of the mean score. The target is, under ``paper``, success in all N trials (0 or 1) and, under
+``robust``, the robust success rate p over the uncertainty samples (a soft target in [0, 1]: the network
+learns the probability that a perturbed execution holds). Calibration on the validation objects (a reliability
+diagram and the expected calibration error, :func:`calibration`) is part of the record.
+
+Augmentation: each crop is flipped along either axis at random; both flips are symmetries of a
 parallel-jaw grasp (its two jaws are alike, and a mirrored object is grasped the mirrored way). The epoch
 with the lowest validation loss is kept. Everything random is seeded from ``seed``.
 """
@@ -39,6 +44,9 @@ class TrainConfig:
         augment: flip crops at random (see the module docstring).
         max_steps: stop after this many gradient steps in all (None: run every epoch); for quick checks.
         model: the architecture.
+        objective: what the success head learns, a name of :data:`~grasprefine.objectives.OBJECTIVES`:
+            ``paper`` (success in all N trials) or ``robust`` (the robust success rate; the dataset must be
+            built with robust labels, ``dataset grasps --robust``).
     """
 
     epochs: int = 30
@@ -49,6 +57,17 @@ class TrainConfig:
     augment: bool = True
     max_steps: int | None = None
     model: ModelConfig = field(default_factory=ModelConfig)
+    objective: str = "paper"
+
+    def __post_init__(self) -> None:
+        if self.objective not in TARGETS:
+            raise ValueError(f"objective must be one of {', '.join(map(repr, TARGETS))}, got {self.objective!r}")
+
+
+TARGETS = ("paper", "robust")
+"""The objectives a network can be trained for (:attr:`TrainConfig.objective`)."""
+CALIBRATION_BINS = 10
+"""Equal-width bins of predicted probability in the reliability diagram."""
 
 
 @dataclass(frozen=True)
@@ -68,17 +87,19 @@ class TrainResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (``grasprefine train --json`` beside the written files): the settings digest, the
-        grasps and objects per split, the best epoch (counted from 1), its validation loss, accuracy and ROC AUC,
-        and the wall time."""
+        objective, the grasps and objects per split, the best epoch (counted from 1), its validation loss,
+        accuracy, ROC AUC and expected calibration error, and the wall time."""
         record, best = self.model.training, self.model.training["best_epoch"]
         return {
             "settings_digest": self.model.settings_digest,
+            "objective": record["objective"],
             "grasps": record["grasps"],
             "objects": record["dataset_objects"],
             "best_epoch": best + 1,
             "val_loss": self.history["val_loss"][best],
             "val_accuracy": self.history["val_accuracy"][best],
             "val_auc": self.history["val_auc"][best],
+            "val_ece": record["calibration"]["ece"],
             "seconds": self.seconds,
         }
 
@@ -88,7 +109,7 @@ def losses(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Mean loss over ``batch`` (for the step) and per-grasp success logits (for metrics)."""
     logits, scores = net(batch["crops"], batch["opening_m"])
-    bce = nn.functional.binary_cross_entropy_with_logits(logits, batch["success"])
+    bce = nn.functional.binary_cross_entropy_with_logits(logits, batch["target"])
     return bce + score_weight * nn.functional.mse_loss(scores, batch["score"]), logits
 
 
@@ -119,15 +140,17 @@ def train(data: Path, config: TrainConfig | None = None, seed: int = 0, progress
     manifest = read_manifest(data)
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    training, validation = _tensors(load_split(data, "train")), _tensors(load_split(data, "val"))
-    if not len(training["success"]):
+    threshold = _success_threshold(manifest, config.objective, data)
+    training = _tensors(load_split(data, "train"), config.objective, threshold)
+    validation = _tensors(load_split(data, "val"), config.objective, threshold)
+    if not len(training["target"]):
         raise ValueError(f"{data} has no grasps of training objects")
     net = GraspQualityNet(config.model, CropConfig(**manifest["dataset_config"]["crop"]))
     optimiser = torch.optim.Adam(net.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
     schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, T_max=config.epochs)
     history: dict[str, list[float]] = {"train_loss": [], "val_loss": [], "val_accuracy": [], "val_auc": []}
     best_loss, best_state, steps = float("inf"), None, 0
-    size = len(training["success"])
+    size = len(training["target"])
     bar = tqdm(total=config.epochs, desc="train", unit="epoch", disable=not progress, file=sys.stderr)
     with bar:
         for _ in range(config.epochs):
@@ -167,8 +190,10 @@ def train(data: Path, config: TrainConfig | None = None, seed: int = 0, progress
         "dataset": str(data),
         "dataset_digest": dataset_digest(manifest),
         "dataset_objects": {s: sum(e["split"] == s for e in manifest["objects"].values()) for s in ("train", "val")},
-        "grasps": {"train": size, "val": len(validation["success"])},
+        "grasps": {"train": size, "val": len(validation["target"])},
         "config": dataclasses.asdict(config),
+        "objective": config.objective,
+        "calibration": calibration(_probabilities(net, validation), validation["target"].numpy()),
         "history": history,
         "best_epoch": int(np.argmin([v if np.isfinite(v) else np.inf for v in history["val_loss"]]))
         if np.isfinite(history["val_loss"]).any()
@@ -180,8 +205,9 @@ def train(data: Path, config: TrainConfig | None = None, seed: int = 0, progress
 
 @torch.no_grad()
 def evaluate(net: GraspQualityNet, data: dict[str, torch.Tensor], score_weight: float) -> dict[str, float]:
-    """Loss, accuracy (threshold ½) and ROC AUC of ``net`` on ``data`` (NaN when it is empty)."""
-    if not len(data["success"]):
+    """Loss, accuracy (threshold ½) and ROC AUC of ``net`` on ``data`` against its success labels (under
+    ``robust``: robust success, p ≥ the target) (NaN when it is empty)."""
+    if not len(data["target"]):
         return {"loss": float("nan"), "accuracy": float("nan"), "auc": float("nan")}
     net.eval()
     loss, logits = losses(net, data, score_weight)
@@ -193,11 +219,64 @@ def evaluate(net: GraspQualityNet, data: dict[str, torch.Tensor], score_weight: 
     }
 
 
-def _tensors(arrays: GraspArrays) -> dict[str, torch.Tensor]:
+def calibration(predicted: np.ndarray, observed: np.ndarray, bins: int = CALIBRATION_BINS) -> dict[str, Any]:
+    """How well predicted success probabilities match what the simulator found: per equal-width bin of
+    ``predicted`` (a probability of 1 falls in the last bin), the grasps in it, their mean prediction and their
+    mean ``observed`` success (0/1 under ``paper``, the robust success rate under ``robust``), and the expected
+    calibration error ``Σ_b (n_b / n) |mean prediction_b − mean observed_b|`` (``ece``; None without grasps)."""
+    predicted, observed = np.asarray(predicted, dtype=float), np.asarray(observed, dtype=float)
+    if not len(predicted):
+        return {"bins": [], "ece": None}
+    which = np.minimum((predicted * bins).astype(int), bins - 1)
+    rows, ece = [], 0.0
+    for b in range(bins):
+        inside = which == b
+        if not inside.any():
+            continue
+        mean_predicted, mean_observed = float(predicted[inside].mean()), float(observed[inside].mean())
+        row = {"low": b / bins, "high": (b + 1) / bins, "grasps": int(inside.sum())}
+        rows.append(row | {"predicted": mean_predicted, "observed": mean_observed})
+        ece += float(inside.mean()) * abs(mean_predicted - mean_observed)
+    return {"bins": rows, "ece": ece}
+
+
+@torch.no_grad()
+def _probabilities(net: GraspQualityNet, data: dict[str, torch.Tensor]) -> np.ndarray:
+    """``net``'s success probabilities for the grasps of ``data``."""
+    if not len(data["target"]):
+        return np.zeros(0)
+    net.eval()
+    logits, _ = net(data["crops"], data["opening_m"])
+    return torch.sigmoid(logits).numpy()
+
+
+def _success_threshold(manifest: dict[str, Any], objective: str, folder: Path) -> float | None:
+    """The robust success target p* of a dataset's robust labels (None under ``paper``).
+
+    Raises:
+        ValueError: ``robust`` asked of a dataset built without robust labels.
+    """
+    if objective == "paper":
+        return None
+    robust = manifest["dataset_config"].get("robust")
+    if robust is None:
+        raise ValueError(f"{folder} has no robust labels: build it with `grasprefine dataset grasps --robust`")
+    return float(robust["target_p"])
+
+
+def _tensors(arrays: GraspArrays, objective: str, threshold: float | None) -> dict[str, torch.Tensor]:
+    """The tensors of training: ``target`` (what the success head learns) and ``success`` (its binary label for
+    accuracy and AUC) follow the objective."""
+    if objective == "robust":
+        rate = np.zeros(0, np.float32) if arrays.robust_p is None else arrays.robust_p.astype(np.float32)
+        target, success = rate, (rate >= threshold).astype(np.float32)
+    else:
+        target = success = arrays.success.astype(np.float32)
     return {
         "crops": torch.from_numpy(arrays.crops),
         "opening_m": torch.from_numpy(arrays.opening_m.astype(np.float32)),
-        "success": torch.from_numpy(arrays.success.astype(np.float32)),
+        "target": torch.from_numpy(target),
+        "success": torch.from_numpy(success),
         "score": torch.from_numpy(arrays.score.astype(np.float32)),
     }
 
@@ -208,11 +287,18 @@ def dataset_digest(manifest: dict[str, Any]) -> str:
 
 
 def write_training(result: TrainResult, folder: Path) -> dict[str, Path]:
-    """Write ``model.pt``, ``curves.png`` (the training curves) and ``training.json`` (the record) in ``folder``."""
+    """Write ``model.pt``, ``curves.png`` (the training curves), ``calibration.png`` (the reliability diagram) and
+    ``training.json`` (the record) in ``folder``."""
     folder.mkdir(parents=True, exist_ok=True)
-    paths = {"model": folder / "model.pt", "curves": folder / "curves.png", "record": folder / "training.json"}
+    paths = {
+        "model": folder / "model.pt",
+        "curves": folder / "curves.png",
+        "calibration": folder / "calibration.png",
+        "record": folder / "training.json",
+    }
     save_model(paths["model"], result.model)
     plot_curves(result.history, paths["curves"])
+    plot_calibration(result.model.training["calibration"], result.model.training["objective"], paths["calibration"])
     record = {**result.model.training, "settings_digest": result.model.settings_digest, "seconds": result.seconds}
     paths["record"].write_text(json.dumps(record, indent=1))
     return paths
@@ -238,3 +324,25 @@ def plot_curves(history: dict[str, list[float]], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def plot_calibration(record: dict[str, Any], objective: str, path: Path) -> None:
+    """The reliability diagram of :func:`calibration`'s ``record``: observed against predicted success per bin,
+    the diagonal of perfect calibration, and the grasps per bin below, as a PNG."""
+    from matplotlib.figure import Figure
+
+    observed = "success in all N trials" if objective == "paper" else "robust success rate p"
+    figure = Figure(figsize=(4.6, 5.2), layout="constrained")
+    top, bottom = figure.subplots(2, 1, sharex=True, height_ratios=[3, 1])
+    bins = record["bins"]
+    centres = [(b["low"] + b["high"]) / 2 for b in bins]
+    width = bins[0]["high"] - bins[0]["low"] if bins else 0.1
+    top.plot([0, 1], [0, 1], color="0.6", ls="--", label="perfectly calibrated")
+    top.plot([b["predicted"] for b in bins], [b["observed"] for b in bins], "o-", label="validation objects")
+    top.set(ylabel=f"observed: {observed}", xlim=(0, 1), ylim=(0, 1))
+    ece = record["ece"]
+    top.set_title(f"reliability ({objective} objective), ECE {ece:.3f}" if ece is not None else "no validation grasps")
+    top.legend(loc="upper left", fontsize=8)
+    bottom.bar(centres, [b["grasps"] for b in bins], width=width * 0.9, color="tab:blue", alpha=0.6)
+    bottom.set(xlabel="predicted success probability", ylabel="grasps")
+    figure.savefig(path, dpi=100)
