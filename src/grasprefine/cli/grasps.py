@@ -132,8 +132,8 @@ def grasp(
 
     def lines() -> list[str]:
         text = [
-            f"{obj} rect {grasp_rect.as_tuple()}: opening {result.world.opening * 1000:.1f} mm"
-            + (" (clipped)" if result.world.clipped else "")
+            f"{obj} ({simulation.world} world) rect {grasp_rect.as_tuple()}: opening "
+            f"{result.world.opening * 1000:.1f} mm" + (" (clipped)" if result.world.clipped else "")
         ]
         for index, trial in enumerate(result.trials):
             text.append(
@@ -249,6 +249,7 @@ def evaluate(
 ) -> None:
     """Label OBJECT, try every candidate in simulation, and classify the object under the objective."""
     from grasprefine.evaluation import ObjectClass, evaluate_object
+    from grasprefine.geometry import metres_to_pixels
     from grasprefine.outputs import write_png
     from grasprefine.viz import OUTCOME_COLOURS, object_view
 
@@ -272,11 +273,14 @@ def evaluate(
         colours = [OUTCOME_COLOURS[min(r.trials, key=lambda t: t.score).outcome] for r in evaluation.results]
         jaw = labels.jaw.pad_width_px if labels is not None and labels.jaw else 10.0
         rects = [c.rect for c in evaluation.candidates]
-        write_png(folder / "overlay.png", object_view(sim.image.rgb, rects, jaw, colours, mask=sim.image.mask))
+        centimetre = metres_to_pixels(sim.camera, 0.01, sim.camera.position[2])  # at the table plane
+        overlay = object_view(sim.image.rgb, rects, jaw, colours, mask=sim.image.mask, centimetre_px=centimetre)
+        write_png(folder / "overlay.png", overlay)
         payload["overlay"] = str(folder / "overlay.png")
 
     def lines() -> list[str]:
-        text = [f"{obj}: {evaluation.object_class}" + (f" ({evaluation.reason})" if evaluation.reason else "")]
+        judged = f"{obj} ({simulation.world} world, {objective} objective): {evaluation.object_class}"
+        text = [judged + (f" ({evaluation.reason})" if evaluation.reason else "")]
         judgements = evaluation.judgements or (None,) * len(evaluation.candidates)
         for index, (candidate, result, estimate) in enumerate(
             zip(evaluation.candidates, evaluation.results, judgements, strict=True)
@@ -350,7 +354,8 @@ def refine(
             else ""
         )
         return [
-            f"{obj}: {refiner} from {start.as_tuple()} (score {result.start_result.score:+.3f})",
+            f"{obj} ({simulation.world} world, {objective} objective): {refiner} from {start.as_tuple()} "
+            f"(score {result.start_result.score:+.3f})",
             f"  best {tuple(round(v, 2) for v in result.best.as_tuple())}: score {result.best_result.score:+.3f}, "
             f"verified {'success' if result.verified_success else 'failure'} {verified}",
             f"  {result.trials_used} trials used, first success "
