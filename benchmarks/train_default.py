@@ -1,15 +1,19 @@
-"""The recipe of the shipped model: build the dataset of urdfs:0–799, train on 0–699, validate on 700–799.
+"""The recipe of the shipped models: build the dataset of urdfs:0–799, train on 0–699, validate on 700–799.
 
     python benchmarks/train_default.py --data data/grasps --out out/default-model --install
+    python benchmarks/train_default.py --world realistic --objective robust --data data/grasps-realistic-robust \
+        --out out/realistic-robust --install
 
 Steps (each resumable: a finished dataset shard is never rebuilt):
 
 1. ``build_dataset`` of urdfs objects 0–799 with the default :class:`DatasetConfig` (4 candidates × 6 grasps
-   per object, N = 3 trials), seed 0, under the default simulator settings of ``--world``, ``--workers``
-   processes (a folder built under another world is refused: use a new one);
-2. ``train`` with the default :class:`TrainConfig`, seed 0;
-3. ``model.pt``, ``curves.png`` and ``training.json`` written to ``--out``; with ``--install`` the model is also
-   copied to ``src/grasprefine/learning/models/default.pt`` (the package's pretrained model).
+   per object, N = 3 trials; with ``--objective robust`` also robust labels, 10–50 uncertainty samples per
+   grasp), seed 0, under the default simulator settings of ``--world``, ``--workers`` processes (a folder built
+   under another world is refused: use a new one);
+2. ``train`` with the default :class:`TrainConfig` for ``--objective``, seed 0;
+3. ``model.pt``, ``curves.png``, ``calibration.png`` and ``training.json`` written to ``--out``; with
+   ``--install`` the model is also copied to the package's file for the world and objective
+   (:data:`~grasprefine.learning.model.SHIPPED_MODELS`, e.g. ``models/default.pt`` for the paper's).
 
 The ``test`` objects (urdfs 800–999, any mesh) never enter the dataset.
 """
@@ -22,8 +26,9 @@ import time
 from pathlib import Path
 
 from grasprefine.learning.dataset import DatasetConfig, build_dataset
-from grasprefine.learning.model import default_model_path
-from grasprefine.learning.training import TrainConfig, train, write_training
+from grasprefine.learning.model import shipped_model_path
+from grasprefine.learning.training import TARGETS, TrainConfig, train, write_training
+from grasprefine.objectives.robust import RobustConfig
 from grasprefine.sim import SimConfig
 
 OBJECTS = [f"urdfs:{i}" for i in range(800)]
@@ -37,16 +42,21 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2, help="processes building the dataset")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--world", default=SimConfig().world, help="physics world of the simulations")
-    parser.add_argument("--install", action="store_true", help="also copy the model to the package's default.pt")
+    parser.add_argument("--objective", choices=TARGETS, default="paper", help="what the network learns")
+    parser.add_argument("--install", action="store_true", help="also copy the model into the package")
     args = parser.parse_args()
+    installed = shipped_model_path(args.world, args.objective, present=False)
+    if args.install and installed is None:
+        parser.error(f"no model of the package is registered for {args.world} and {args.objective} (SHIPPED_MODELS)")
     started = time.perf_counter()
     sim_config = SimConfig(world=args.world)
-    manifest = build_dataset(args.data, OBJECTS, DatasetConfig(), sim_config, seed=args.seed, workers=args.workers)
+    dataset = DatasetConfig(robust=RobustConfig() if args.objective == "robust" else None)
+    manifest = build_dataset(args.data, OBJECTS, dataset, sim_config, seed=args.seed, workers=args.workers)
     built = time.perf_counter() - started
-    result = train(args.data, TrainConfig(), seed=args.seed)
+    result = train(args.data, TrainConfig(objective=args.objective), seed=args.seed)
     paths = write_training(result, args.out)
-    if args.install:
-        shutil.copyfile(paths["model"], default_model_path())
+    if args.install and installed is not None:
+        shutil.copyfile(paths["model"], installed)
     grasps = sum(entry["grasps"] for entry in manifest["objects"].values())
     history = result.history
     best = result.model.training["best_epoch"]
@@ -54,9 +64,9 @@ def main() -> None:
         f"dataset: {len(manifest['objects'])} objects, {grasps} grasps in {built:.0f} s; "
         f"training: {result.seconds:.0f} s, "
         f"best epoch {best + 1}: validation loss {history['val_loss'][best]:.3f}, accuracy "
-        f"{history['val_accuracy'][best]:.3f}, ROC AUC {history['val_auc'][best]:.3f}; settings digest "
-        f"{manifest['settings_digest']}; wrote {', '.join(str(p) for p in paths.values())}"
-        + (f" and {default_model_path()}" if args.install else "")
+        f"{history['val_accuracy'][best]:.3f}, ROC AUC {history['val_auc'][best]:.3f}, ECE "
+        f"{result.model.training['calibration']['ece']:.3f}; settings digest {manifest['settings_digest']}; wrote "
+        f"{', '.join(str(p) for p in paths.values())}" + (f" and {installed}" if args.install else "")
     )
 
 

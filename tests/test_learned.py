@@ -16,7 +16,7 @@ from grasprefine.agents.learned import ObjectiveMismatchWarning, PhysicsMismatch
 from grasprefine.envs import DEFAULT_OBJECT, DEFAULT_START, EnvConfig, GraspRefineEnv
 from grasprefine.learning.crop import grasp_crop
 from grasprefine.learning.dataset import DatasetConfig, build_dataset, load_split
-from grasprefine.learning.model import ModelError, default_model_path, load_model, save_model
+from grasprefine.learning.model import ModelError, default_model_path, load_model, save_model, shipped_model_path
 from grasprefine.learning.training import TrainConfig, auc, calibration, flip, train, write_training
 from grasprefine.objectives import PaperObjective, RobustObjective
 from grasprefine.objectives.robust import RobustConfig
@@ -102,6 +102,11 @@ def test_a_robust_model_learns_the_robust_rate_and_records_its_objective_and_cal
 
 
 def test_the_refiner_takes_the_model_of_its_world_and_objective_or_says_it_has_none(bar_sim):
+    assert shipped_model_path("paper", "paper") == default_model_path()
+    assert shipped_model_path("paper", "robust") is None  # none registered
+    registered = shipped_model_path("realistic", "robust", present=False)
+    assert registered is not None and registered.name == "realistic-robust.pt"
+    assert shipped_model_path("realistic", "robust") == (registered if registered.is_file() else None)
     refiner = LearnedRefiner()
     with warnings.catch_warnings():
         warnings.simplefilter("error")

@@ -134,15 +134,21 @@ def save_model(path: Path, model: SavedModel) -> None:
     )
 
 
-SHIPPED_MODELS: dict[tuple[str, str], str] = {("paper", "paper"): "default.pt"}
-"""The pretrained models inside the package (``grasprefine/learning/models/``), by the world and the objective
-they were trained for."""
+SHIPPED_MODELS: dict[tuple[str, str], str] = {
+    ("paper", "paper"): "default.pt",
+    ("realistic", "robust"): "realistic-robust.pt",
+}
+"""The files of the pretrained models in the package (``grasprefine/learning/models/``), by the world and the
+objective they are trained for; a file that is not there has not been trained yet (``benchmarks/train_default.py
+--install`` puts it there)."""
 
 
-def shipped_model_path(world: str, objective: str) -> Path | None:
-    """The package's model for ``world`` and ``objective`` (:data:`SHIPPED_MODELS`), or None if none ships."""
+def shipped_model_path(world: str, objective: str, *, present: bool = True) -> Path | None:
+    """The package's model file for ``world`` and ``objective`` (:data:`SHIPPED_MODELS`); None where none is
+    registered or (``present``) its file is not in the package."""
     name = SHIPPED_MODELS.get((world, objective))
-    return None if name is None else _packaged(name)
+    path = None if name is None else _packaged(name)
+    return None if path is None or (present and not path.is_file()) else path
 
 
 def _packaged(name: str) -> Path:
