@@ -30,8 +30,8 @@ def refinement_figure(result: RefinementResult, sim: Engine) -> Figure:
     Top: the score of every evaluated grasp (successful ones filled) against the simulated trials spent when it
     was judged, the best score so far as a line, and, for a search of several episodes, each episode's end and
     its average reward (the paper's Fig. 4/5 curve on the same axis)."""
-    figure = Figure(figsize=(10, 6.5), layout="constrained")
-    grid = figure.add_gridspec(2, 3, height_ratios=[1.0, 1.3])
+    figure = Figure(figsize=(10, 5.6), layout="constrained")
+    grid = figure.add_gridspec(2, 3, height_ratios=[1.0, 1.0])
     curve = figure.add_subplot(grid[0, :])
     spent = np.asarray(result.history_trials, dtype=float)
     scores = np.asarray([score for _, score, _ in result.history])

@@ -43,7 +43,7 @@ def reward_curves(refinements: list[RefinementRow], refiners: list[str]) -> Figu
         axis.set_ylabel("average reward")
         axis.set_ylim(-1.05, 1.05)
         axis.grid(alpha=0.3)
-        axis.legend(fontsize=7, loc="lower right")
+        axis.legend(fontsize=7, loc="best")
     return figure
 
 

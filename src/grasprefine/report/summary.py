@@ -201,7 +201,8 @@ class RunSummary:
             mine, errored = self.of(refiner), self.errors_of(refiner)
             hard = [r for r in mine if self.class_of(r.object) is ObjectClass.UNGRASPABLE_GEOMETRY]
             hard_errors = [e for e in errored if self.class_of(e.object) is ObjectClass.UNGRASPABLE_GEOMETRY]
-            row: list[Any] = [refiner, rate(sum(r.verified_success for r in hard), len(hard) + len(hard_errors))]
+            rescued = rate(sum(r.verified_success for r in hard), len(hard) + len(hard_errors))
+            row: list[Any] = [refiner, rescued if hard or hard_errors else "– (none ungraspable by geometry)"]
             if every_failed:
                 row.append(rate(sum(r.verified_success for r in mine), len(mine) + len(errored)))
             paired = refiner_robustness(self.robustness, refiner)
