@@ -65,7 +65,7 @@ def main() -> None:
         f"training: {result.seconds:.0f} s, "
         f"best epoch {best + 1}: validation loss {history['val_loss'][best]:.3f}, accuracy "
         f"{history['val_accuracy'][best]:.3f}, ROC AUC {history['val_auc'][best]:.3f}, ECE "
-        f"{result.model.training['calibration']['ece']:.3f}; settings digest {manifest['settings_digest']}; wrote "
+        f"{result.to_dict()['val_ece']}; settings digest {manifest['settings_digest']}; wrote "
         f"{', '.join(str(p) for p in paths.values())}" + (f" and {installed}" if args.install else "")
     )
 

@@ -117,10 +117,14 @@ def test_the_refiner_takes_the_model_of_its_world_and_objective_or_says_it_has_n
     session = RefinementSession(bar_sim, DEFAULT_START, RobustObjective(RobustConfig(max_samples=10)), budget=20)
     with pytest.warns(ObjectiveMismatchWarning) as caught:
         run_refiner(refiner, session, seed=0, verify=False)
-    said = sorted(str(w.message).split(":")[0] for w in caught)
-    assert said == [
-        "no learned model ships for the paper world and the robust objective",
-        "the learned model learned the paper objective, this search is for the robust objective",
+    assert [str(w.message).split(":")[0] for w in caught] == [
+        "no learned model ships for the paper world and the robust objective"
+    ]
+    configured = LearnedRefiner(LearnedConfig(model_path=str(default_model_path())))
+    with pytest.warns(ObjectiveMismatchWarning) as caught:
+        configured.model_for("paper", "robust")
+    assert [str(w.message).split(":")[0] for w in caught] == [
+        "the learned model learned the paper objective, this search is for the robust objective"
     ]
 
 

@@ -276,8 +276,9 @@ def test_a_failing_refiner_is_recorded_against_itself(tmp_path, monkeypatch):
     assert {r.refiner for r in refinements} == {"dqn"} and len(refinements) == len(errors)
     assert all(o.object_class is not ObjectClass.ERROR for o in objects)
     summary = RunSummary.read(tmp_path)
-    cem = next(row for row in summary.paper_table().rows if row[0] == "cem")
-    assert cem[9] == len(errors) and cem[10].startswith(f"0/{len(errors)} ")  # errored refinements count as failures
+    cem = next(row for row in summary.rescue_table().rows if row[0] == "cem")
+    # refiner, rescued, verified / all refined, refinement errors, …: errored refinements count as failures
+    assert cem[3] == len(errors) and cem[2].startswith(f"0/{len(errors)} ")
     assert result.exit_code == 1, result.output  # the run finished, with errors
     assert result.output.rstrip().endswith(f"errors: 0 object(s) and {len(errors)} refinement(s) errored")
     assert "search diverged" in (tmp_path / "report.md").read_text()

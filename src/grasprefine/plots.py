@@ -33,7 +33,7 @@ def refinement_figure(result: RefinementResult, sim: Engine) -> Figure:
     figure = Figure(figsize=(10, 5.6), layout="constrained")
     grid = figure.add_gridspec(2, 3, height_ratios=[1.0, 1.0])
     curve = figure.add_subplot(grid[0, :])
-    spent = np.asarray(result.history_trials, dtype=float)
+    spent = np.asarray(result.history_trials or range(1, len(result.history) + 1), dtype=float)
     scores = np.asarray([score for _, score, _ in result.history])
     succeeded = np.asarray([success for _, _, success in result.history], dtype=bool)
     curve.step(spent, np.maximum.accumulate(scores), where="post", color="tab:blue", label="best score so far")
@@ -45,7 +45,7 @@ def refinement_figure(result: RefinementResult, sim: Engine) -> Figure:
             curve.axvline(end, color="0.8", lw=0.8, zorder=0, gid="episode end")
             label = "episode average reward (episode ends: grey lines)" if index == 0 else None
             curve.hlines(result.episode_rewards[index], begin, end, color="tab:orange", lw=2, label=label)
-    curve.set_xlabel("simulated trials spent by the search")
+    curve.set_xlabel("simulated trials spent by the search" if result.history_trials else "grasp evaluation")
     curve.set_ylabel("score (paper eq. 1, mean over trials)")
     curve.set_xlim(left=0)
     curve.set_ylim(-1.05, 1.05)

@@ -133,6 +133,11 @@ class RefinementResult(SearchCounts):
             "robust_verification": self.verification.to_dict()
             if isinstance(self.verification, RobustEstimate)
             else None,
+            "history": [
+                {"rect": list(rect), "score": score, "success": success} for rect, score, success in self.history
+            ],
+            "history_trials": list(self.history_trials),
+            "episode_ends": list(self.episode_ends),
         }
 
 

@@ -98,13 +98,13 @@ class LearnedRefiner(ConfiguredRefiner[LearnedConfig]):
         return self.model_for("paper", "paper")
 
     def model_for(self, world: str, objective: str) -> SavedModel:
-        """The model for a session in ``world`` under ``objective``: the configured file, else the shipped one
-        for them, else the paper world's with an :class:`ObjectiveMismatchWarning` (each loaded once)."""
-        from grasprefine.learning.model import default_model_path, load_model, shipped_model_path
+        """The model for a session in ``world`` under ``objective``: the configured file (warning if it learned
+        another objective), else the shipped one for them, else the paper world's, saying so; each loaded once.
+        Both warnings are :class:`ObjectiveMismatchWarning`."""
+        from grasprefine.learning.model import default_model_path, shipped_model_path
 
         path = None if self.config.model_path is None else Path(self.config.model_path)
-        if path is None:
-            path = shipped_model_path(world, objective)
+        path = path or shipped_model_path(world, objective)
         if path is None:
             warnings.warn(
                 f"no learned model ships for the {world} world and the {objective} objective: using the paper "
@@ -112,7 +112,14 @@ class LearnedRefiner(ConfiguredRefiner[LearnedConfig]):
                 ObjectiveMismatchWarning,
                 stacklevel=3,
             )
-            path = default_model_path()
+            return self._loaded(default_model_path())
+        model = self._loaded(path)
+        check_objective(model.objective, objective)
+        return model
+
+    def _loaded(self, path: Path) -> SavedModel:
+        from grasprefine.learning.model import load_model
+
         if path not in self._models:
             self._models[path] = load_model(path)
         return self._models[path]
@@ -130,7 +137,6 @@ class LearnedRefiner(ConfiguredRefiner[LearnedConfig]):
         model = self.model_for(sim.config.world, session.objective.name)
         depth = sim.sensed_depth(session.seed)  # what the labeller saw: the world's sensor, if it models one
         check_physics(model.settings_digest, sim.config.digest)
-        check_objective(model.objective, session.objective.name)
         lattice = session.lattice()
         start = np.array(session.start.as_tuple())
         mean, std = start.copy(), np.array(config.initial_std)
@@ -226,7 +232,7 @@ def check_objective(model_objective: str, session_objective: str) -> None:
             f"the learned model learned the {model_objective} objective, this search is for the {session_objective} "
             "objective: its probabilities are not what the search needs (train one: see docs/learned.md)",
             ObjectiveMismatchWarning,
-            stacklevel=3,
+            stacklevel=4,
         )
 
 

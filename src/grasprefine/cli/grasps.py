@@ -118,6 +118,7 @@ def grasp(
         sim.record_video(grasp_rect, str(video), seed=seed)
     payload = {
         "object": obj,
+        "world": simulation.world,
         "material": sim.material_dict(),
         **result.to_dict(),
         "seed": seed,
@@ -265,7 +266,7 @@ def evaluate(
     )
     if evaluation.object_class is ObjectClass.ERROR:
         fail(evaluation.reason)
-    payload = evaluation.to_dict()
+    payload = {"world": simulation.world} | evaluation.to_dict()
     if sim is not None:
         payload["material"] = sim.material_dict()
         folder = out or Path("runs") / "evaluate" / folder_name(obj)
@@ -338,7 +339,7 @@ def refine(
     start = GraspRect(*rect)
     session = RefinementSession(sim, start, judged_by, seed=seed, budget=budget)
     result = run_refiner(make_refiner(refiner), session, seed=refiner_seed)
-    payload = result.to_dict() | {"seed": seed, "refiner_seed": refiner_seed}
+    payload = result.to_dict() | {"seed": seed, "refiner_seed": refiner_seed, "world": simulation.world}
     if out is not None:
         from grasprefine.plots import save_refinement_figure
 

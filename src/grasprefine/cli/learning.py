@@ -170,7 +170,8 @@ def train(
             f"{result.seconds:.0f} s; best epoch {payload['best_epoch']} of {len(result.history['train_loss'])} on "
             f"{grasps['val']} grasps of {objects['val']} unseen objects: loss {payload['val_loss']:.3f}, accuracy "
             f"{payload['val_accuracy']:.3f}, ROC AUC {payload['val_auc']:.3f}, expected calibration error "
-            f"{payload['val_ece']:.3f} ({payload['objective']} objective); settings digest "
+            f"{'–' if payload['val_ece'] is None else format(payload['val_ece'], '.3f')} ({payload['objective']} "
+            f"objective); settings digest "
             f"{payload['settings_digest']}; curves {paths['curves']}, reliability diagram {paths['calibration']}"
         ],
     )

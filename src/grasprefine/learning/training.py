@@ -170,7 +170,7 @@ def train(data: Path, config: TrainConfig | None = None, seed: int = 0, progress
                 if config.max_steps is not None and steps >= config.max_steps:
                     break
             schedule.step()
-            metrics = evaluate(net, validation, config.score_weight)
+            metrics = evaluate(net, validation, config.score_weight, 0.5 if threshold is None else threshold)
             history["train_loss"].append(float(np.mean(epoch_losses)))
             for key, value in metrics.items():
                 history[f"val_{key}"].append(value)
@@ -204,9 +204,12 @@ def train(data: Path, config: TrainConfig | None = None, seed: int = 0, progress
 
 
 @torch.no_grad()
-def evaluate(net: GraspQualityNet, data: dict[str, torch.Tensor], score_weight: float) -> dict[str, float]:
-    """Loss, accuracy (threshold ½) and ROC AUC of ``net`` on ``data`` against its success labels (under
-    ``robust``: robust success, p ≥ the target) (NaN when it is empty)."""
+def evaluate(
+    net: GraspQualityNet, data: dict[str, torch.Tensor], score_weight: float, cut: float = 0.5
+) -> dict[str, float]:
+    """Loss, accuracy and ROC AUC of ``net`` on ``data`` against its success labels (under ``robust``: robust
+    success, p ≥ the target), a grasp predicted a success when its probability reaches ``cut`` (½, or the
+    robust target p*: the network predicts p itself) (NaN when ``data`` is empty)."""
     if not len(data["target"]):
         return {"loss": float("nan"), "accuracy": float("nan"), "auc": float("nan")}
     net.eval()
@@ -214,7 +217,7 @@ def evaluate(net: GraspQualityNet, data: dict[str, torch.Tensor], score_weight: 
     labels, predicted = data["success"].numpy(), logits.numpy()
     return {
         "loss": float(loss),
-        "accuracy": float(((predicted > 0) == (labels > 0.5)).mean()),
+        "accuracy": float(((torch.sigmoid(logits).numpy() >= cut) == (labels > 0.5)).mean()),
         "auc": auc(labels, predicted),
     }
 

@@ -73,12 +73,13 @@ def _sections(summary: RunSummary) -> list[_Section]:
         refined = "every object with a failed candidate"
     judge = config.make_objective()
     objects = (
-        f"Each object's geometric candidates were tried {config.trials} times each under the objective; an object "
-        "is graspable by geometry when one of them succeeded."
+        f"Each object's geometric candidates were judged by the objective ({judge.meaning}); an object is "
+        "graspable by geometry when one of them succeeded."
     )
     rescued = (
         f"Refined: {refined}, from one failed candidate each, with a budget of {config.budget} simulated trials "
-        "(cache hits free); every refined grasp is verified on fresh trials. "
+        "(cache hits free); every refined grasp is verified afresh, on trials (or uncertainty samples) no search "
+        "used. "
         + summary.denominator_note()
         + " Robust success and transfer are filled by `grasprefine robustness RUN_DIR` and `grasprefine transfer "
         "RUN_DIR` (sections below)."

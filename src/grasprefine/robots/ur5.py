@@ -217,7 +217,7 @@ class Ur5Driver:
         for candidates, ok, part in zip(joints[1:], valid[1:], parts[1:], strict=True):
             if not ok.any():
                 return part
-            moves = _wrap(candidates[ok] - chain[-1])
+            moves = np.angle(np.exp(1j * (candidates[ok] - chain[-1])))  # in [−π, π], a half turn by its sine
             chain.append(chain[-1] + moves[int(np.argmin(np.abs(moves).sum(axis=1)))])
         descent_end, lift_end = 1 + IK_WAYPOINTS, 1 + 2 * IK_WAYPOINTS
         along = np.r_[0.0, fractions[:, 0]]
