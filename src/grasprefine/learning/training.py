@@ -293,12 +293,8 @@ def write_training(result: TrainResult, folder: Path) -> dict[str, Path]:
     """Write ``model.pt``, ``curves.png`` (the training curves), ``calibration.png`` (the reliability diagram) and
     ``training.json`` (the record) in ``folder``."""
     folder.mkdir(parents=True, exist_ok=True)
-    paths = {
-        "model": folder / "model.pt",
-        "curves": folder / "curves.png",
-        "calibration": folder / "calibration.png",
-        "record": folder / "training.json",
-    }
+    files = {"model": "model.pt", "curves": "curves.png", "calibration": "calibration.png", "record": "training.json"}
+    paths = {name: folder / file for name, file in files.items()}
     save_model(paths["model"], result.model)
     plot_curves(result.history, paths["curves"])
     plot_calibration(result.model.training["calibration"], result.model.training["objective"], paths["calibration"])
