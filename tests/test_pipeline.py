@@ -21,6 +21,8 @@ from grasprefine.evaluation import ObjectClass
 from grasprefine.objectives import RobustConfig
 from grasprefine.pipeline import RunConfig, RunFolderError, dataset_objects, load_config, open_run, run_experiment
 from grasprefine.pipeline.executors import LocalExecutor
+from grasprefine.pipeline.folder import RESULTS_FILE
+from grasprefine.pipeline.run import PHYSICS_KEY
 from grasprefine.pipeline.tasks import process_object
 from grasprefine.report import RunSummary, wilson_interval, write_report
 from grasprefine.store import ObjectRow, RefinementErrorRow, RefinementRow, ResultStore
@@ -74,6 +76,11 @@ def test_rerun_skips_finished_objects_and_refuses_other_settings(tmp_path):
     assert _content(tmp_path) == first and "already stored" in messages[0]
     with pytest.raises(ValueError, match="other settings"):
         run_experiment(RunConfig(**{**SMALL, "objects": 2, "budget": 99}), tmp_path, workers=1)
+    store = ResultStore(tmp_path / RESULTS_FILE)
+    store.set_meta(PHYSICS_KEY, "0123456789abcdef")  # as if the world's definition had changed since
+    store.close()
+    with pytest.raises(ValueError, match="was simulated under other physics \\(simulator digest 0123456789abcdef"):
+        run_experiment(config, tmp_path, workers=1, echo=lambda _: None)
     with pytest.raises(ValueError, match="other settings"):  # another objective is another setting
         robust = RunConfig(
             **{

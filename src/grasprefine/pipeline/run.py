@@ -84,9 +84,11 @@ def run_experiment(
             check_config_file(out, saved)
             if _settings_of(saved) != settings:
                 raise ValueError(f"{out} holds a run with other settings; resume it with its own, or use a new --out")
+            _check_physics(out, store.meta(PHYSICS_KEY), config.sim.digest, warn)
             _warn_of_other_versions(store.meta("versions"), warn)
         else:
             store.set_meta("versions", json.dumps(versions()))
+        store.set_meta(PHYSICS_KEY, config.sim.digest)
         # config.json first and whole (a kill leaves the old file or the new one), then the database's copy.
         written = out / f".{CONFIG_FILE}.partial"
         written.write_text(json.dumps(config.to_dict(), indent=2) + "\n")
@@ -122,6 +124,30 @@ def run_experiment(
     finally:
         store.close()
     return out / RESULTS_FILE
+
+
+PHYSICS_KEY = "sim_digest"
+"""The results database's record of the simulator settings' digest its trials were made under."""
+
+
+def _check_physics(out: Path, recorded: str | None, digest: str, warn: Callable[[str], None]) -> None:
+    """Refuse to resume a run whose trials were simulated under other physics than its settings give now (a
+    world's or gripper's definition changed in code: the same names, other numbers); warn where the run is
+    older than that record and cannot be checked.
+
+    Raises:
+        ValueError: the recorded digest differs from ``digest``.
+    """
+    if recorded is None:
+        warn(
+            f"warning: {out} does not record the physics it was simulated under (an older run); resuming as if "
+            "it were today's"
+        )
+    elif recorded != digest:
+        raise ValueError(
+            f"{out} was simulated under other physics (simulator digest {recorded}; its settings give {digest} "
+            "with this version): its results would mix with new ones; use a new --out"
+        )
 
 
 def _warn_of_other_versions(recorded: str | None, warn: Callable[[str], None]) -> None:
