@@ -47,9 +47,12 @@ def reward_curves(refinements: list[RefinementRow], refiners: list[str]) -> Figu
     return figure
 
 
-def trials_histogram(refinements: list[RefinementRow], refiners: list[str], first_success: str) -> Figure | None:
+def trials_histogram(
+    refinements: list[RefinementRow], refiners: list[str], first_success: str, errored: dict[str, int] | None = None
+) -> Figure | None:
     """Histogram of the trials until the first success (``first_success``: what that is, a phrase for the title)
-    of the verified refinements, per refiner (the legend gives how many of the refiner's refinements that is)."""
+    of the verified refinements, per refiner; the legend gives how many of the objects the refiner was given
+    that is (its refinements and ``errored``, the objects it raised on)."""
     data = {
         r: [
             x.trials_to_first_success
@@ -58,7 +61,7 @@ def trials_histogram(refinements: list[RefinementRow], refiners: list[str], firs
         ]
         for r in refiners
     }
-    totals = {r: sum(x.refiner == r for x in refinements) for r in refiners}
+    totals = {r: sum(x.refiner == r for x in refinements) + (errored or {}).get(r, 0) for r in refiners}
     if not any(data.values()):
         return None
     figure = Figure(figsize=(6.4, 3.6), layout="constrained")

@@ -101,7 +101,12 @@ def _sections(summary: RunSummary) -> list[_Section]:
         for caption, figure in (
             (
                 "Trials to the first success of each verified refinement, per refiner",
-                trials_histogram(summary.refinements, summary.refiners, judge.first_success),
+                trials_histogram(
+                    summary.refinements,
+                    summary.refiners,
+                    judge.first_success,
+                    {refiner: len(summary.errors_of(refiner)) for refiner in summary.refiners},
+                ),
             ),
             (
                 "Average reward per episode (the paper's learning curves)",
