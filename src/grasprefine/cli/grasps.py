@@ -208,9 +208,11 @@ def label(
     folder = out or Path("runs") / "label" / folder_name(name)
     folder.mkdir(parents=True, exist_ok=True)
     jaw = labels.jaw.pad_width_px if labels.jaw else 10.0
+    # A 1 cm bar on the plane the labeller sized the jaws on (none when it found no object to size them on).
+    centimetre = None if labels.jaw is None else labels.jaw.pad_width_px * 0.01 / simulation.gripper.pad_size[1]
     rects = [c.rect for c in labels.candidates]
     overlay = folder / "overlay.png"
-    write_png(overlay, object_view(picture, rects, jaw, mask=labels.mask))
+    write_png(overlay, object_view(picture, rects, jaw, mask=labels.mask, centimetre_px=centimetre))
     payload = {"object": name, "reason": labels.reason, "candidates": candidates, "overlay": str(overlay)}
 
     def lines() -> list[str]:
