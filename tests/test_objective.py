@@ -5,6 +5,7 @@ evaluation, the run and the CLI."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 
@@ -12,6 +13,7 @@ import pytest
 from typer.testing import CliRunner
 
 from grasprefine.agents import REFINERS, DQNConfig, make_refiner, run_refiner
+from grasprefine.agents.learned import ObjectiveMismatchWarning
 from grasprefine.cli import app
 from grasprefine.envs import DEFAULT_OBJECT, DEFAULT_START
 from grasprefine.evaluation import ObjectClass, evaluate_object
@@ -195,7 +197,10 @@ def test_a_robust_refinement_that_meets_the_stop_rule_is_centred_and_verified_on
 def test_every_refiner_ends_inside_the_robust_success_region_of_the_bar(bar, name):
     # Start 15 px off the bar's centre line and 30° off perpendicular; default estimator, K_v = 50 fresh samples.
     session = RefinementSession(bar, DEFAULT_START, budget=9000, objective=RobustObjective())
-    result = run_refiner(make_refiner(name), session, seed=0)
+    with contextlib.ExitStack() as stack:
+        if name == "learned":  # no model ships for robust success in the paper world: it says so, and searches
+            stack.enter_context(pytest.warns(ObjectiveMismatchWarning, match="no learned model ships"))
+        result = run_refiner(make_refiner(name), session, seed=0)
     verification = result.verification
     assert not result.start_result.success and result.solved
     assert verification.samples == 50 and verification.first_sample == VERIFICATION_FIRST_SAMPLE
