@@ -33,6 +33,12 @@ class TrialMotion:
     carry: np.ndarray
 
 
+def straight_line(start: np.ndarray, end: np.ndarray, steps: int) -> np.ndarray:
+    """(steps, len(start)) points from ``start`` to ``end`` at equal spacing, ``start`` left out."""
+    fractions = np.arange(1, steps + 1)[:, None] / steps
+    return start + (end - start) * fractions
+
+
 class PoseDriver(Protocol):
     """Joint targets of a robot's pose servos for commanded fingertip poses (x, y, z metres; yaw radians)."""
 

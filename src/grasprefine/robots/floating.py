@@ -11,7 +11,7 @@ import numpy as np
 
 from grasprefine.grippers import get_gripper
 from grasprefine.grippers.base import position_actuator
-from grasprefine.robots.base import TrialMotion
+from grasprefine.robots.base import TrialMotion, straight_line
 
 if TYPE_CHECKING:
     from grasprefine._mujoco import mujoco
@@ -40,12 +40,6 @@ class FloatingDriver:
             straight_line(at_grasp, lifted, steps[1]),
             np.asarray(carry, dtype=float).reshape(-1, 4),
         )
-
-
-def straight_line(start: np.ndarray, end: np.ndarray, steps: int) -> np.ndarray:
-    """(steps, len(start)) points from ``start`` to ``end`` at equal spacing, ``start`` left out."""
-    fractions = np.arange(1, steps + 1)[:, None] / steps
-    return start + (end - start) * fractions
 
 
 class FloatingRobot:

@@ -16,7 +16,7 @@ import numpy as np
 
 from grasprefine.grippers import get_gripper
 from grasprefine.grippers.base import ARM_LINKS, GRIPPER_GROUP, position_actuator
-from grasprefine.robots.base import APPROACH, CARRY, GRASP_OR_LIFT, TrialMotion
+from grasprefine.robots.base import APPROACH, CARRY, GRASP_OR_LIFT, TrialMotion, straight_line
 
 if TYPE_CHECKING:
     from grasprefine._mujoco import mujoco
@@ -202,12 +202,11 @@ class Ur5Driver:
         nearest the one before and unwrapped onto it (no joint turns the long way round), with joint-space
         interpolation between them: :data:`IK_WAYPOINTS` along the descent and along the lift, and along the
         carry every :data:`FOLLOW_KNOT_STEPS`-th pose and the last."""
-        fractions = np.linspace(0.0, 1.0, IK_WAYPOINTS + 1)[1:, None]
         carry = np.asarray(carry, dtype=float).reshape(-1, 4)
         carried = np.unique(np.r_[np.arange(FOLLOW_KNOT_STEPS - 1, len(carry), FOLLOW_KNOT_STEPS), len(carry) - 1])
         carried = carried[carried >= 0]
-        descent_knots = approach + (at_grasp - approach) * fractions
-        lift_knots = at_grasp + (lifted - at_grasp) * fractions
+        descent_knots = straight_line(approach, at_grasp, IK_WAYPOINTS)
+        lift_knots = straight_line(at_grasp, lifted, IK_WAYPOINTS)
         knots = np.vstack([approach, descent_knots, lift_knots, carry[carried]])
         parts = [APPROACH] + [GRASP_OR_LIFT] * (2 * IK_WAYPOINTS) + [CARRY] * len(carried)
         joints, valid = solve_branches(flange_target(top_down_grasp_pose(knots[:, :3], knots[:, 3]), self.mount))
@@ -220,7 +219,7 @@ class Ur5Driver:
             moves = np.angle(np.exp(1j * (candidates[ok] - chain[-1])))  # in [−π, π], a half turn by its sine
             chain.append(chain[-1] + moves[int(np.argmin(np.abs(moves).sum(axis=1)))])
         descent_end, lift_end = 1 + IK_WAYPOINTS, 1 + 2 * IK_WAYPOINTS
-        along = np.r_[0.0, fractions[:, 0]]
+        along = np.arange(IK_WAYPOINTS + 1) / IK_WAYPOINTS  # the knots' fractions of a move, its start included
         return TrialMotion(
             chain[0],
             _interpolated(chain[:descent_end], along, np.arange(1, steps[0] + 1) / steps[0]),
