@@ -80,11 +80,11 @@ def object_view(
     moved = [GraspRect(x=(r.x - left) * scale, y=(r.y - top) * scale, theta=r.theta, w=r.w * scale) for r in rects]
     drawn = draw_grasps(magnified, moved, jaw_size_px * scale, colours, numbered)
     if centimetre_px is not None:
-        draw_scale_bar(drawn, round(centimetre_px * scale))
+        _draw_scale_bar(drawn, round(centimetre_px * scale))
     return drawn
 
 
-def draw_scale_bar(canvas: np.ndarray, length_px: int) -> None:
+def _draw_scale_bar(canvas: np.ndarray, length_px: int) -> None:
     """A black bar of ``length_px`` labelled "1 cm" on a white patch in the bottom-left corner of ``canvas``."""
     x0, y0 = 8, canvas.shape[0] - 10
     cv2.rectangle(canvas, (x0 - 4, y0 - 16), (x0 + length_px + 34, y0 + 6), (255, 255, 255), cv2.FILLED)

@@ -48,7 +48,7 @@ def reward_curves(refinements: list[RefinementRow], refiners: list[str]) -> Figu
 
 
 def trials_histogram(
-    refinements: list[RefinementRow], refiners: list[str], first_success: str, errored: dict[str, int] | None = None
+    refinements: list[RefinementRow], refiners: list[str], first_success: str, errored: dict[str, int]
 ) -> Figure | None:
     """Histogram of the trials until the first success (``first_success``: what that is, a phrase for the title)
     of the verified refinements, per refiner; the legend gives how many of the objects the refiner was given
@@ -61,7 +61,7 @@ def trials_histogram(
         ]
         for r in refiners
     }
-    totals = {r: sum(x.refiner == r for x in refinements) + (errored or {}).get(r, 0) for r in refiners}
+    totals = {r: sum(x.refiner == r for x in refinements) + errored.get(r, 0) for r in refiners}
     if not any(data.values()):
         return None
     figure = Figure(figsize=(6.4, 3.6), layout="constrained")
@@ -83,20 +83,14 @@ def trials_histogram(
 
 
 def overlay(
-    image_png: bytes, start: GraspRect, best: GraspRect, verified: bool, metres_per_pixel: float, jaw_m: float
+    image_png: bytes, start: GraspRect, best: GraspRect, verified: bool, jaw_px: float, centimetre_px: float
 ) -> bytes:
     """The overhead image around the grasps, magnified: start in red, best in green (verified) or orange, jaws
-    ``jaw_m`` wide (metres) and a 1 cm scale bar at ``metres_per_pixel`` (the table plane's)."""
+    ``jaw_px`` wide and a 1 cm scale bar of ``centimetre_px`` (pixels of the image, at the table plane)."""
     image = cv2.cvtColor(cv2.imdecode(np.frombuffer(image_png, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
     colours = [(220, 40, 40), (40, 200, 60) if verified else (250, 120, 20)]
     crop = object_view(
-        image,
-        [start, best],
-        jaw_m / metres_per_pixel,
-        colours,
-        numbered=False,
-        min_side_px=240,
-        centimetre_px=0.01 / metres_per_pixel,
+        image, [start, best], jaw_px, colours, numbered=False, min_side_px=240, centimetre_px=centimetre_px
     )
     ok, encoded = cv2.imencode(".png", cv2.cvtColor(crop, cv2.COLOR_RGB2BGR))
     return encoded.tobytes() if ok else b""

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from html import escape
 from pathlib import Path
 
+from grasprefine.geometry import metres_to_pixels
 from grasprefine.pipeline import RefineMode, open_run
 from grasprefine.report.figures import overlay, png_bytes, reward_curves, trials_histogram
 from grasprefine.report.summary import RunSummary, Table, runs_table
@@ -130,15 +131,16 @@ def _sections(summary: RunSummary) -> list[_Section]:
 def _grasps_section(summary: RunSummary) -> _Section:
     """Every refinement's start and best grasp on its object's overhead image, with a legend and a scale bar."""
     images = {o.name: o.image_png for o in summary.objects if o.image_png}
-    camera = summary.config.sim.camera
-    metres_per_pixel = camera.height_m / camera_model(camera).fx
-    jaw_m = summary.config.sim.gripper.pad_size[1]
+    camera = camera_model(summary.config.sim.camera)
+    height = summary.config.sim.camera.height_m  # the table plane's distance from the camera
+    jaw_px = metres_to_pixels(camera, summary.config.sim.gripper.pad_size[1], height)
+    centimetre_px = metres_to_pixels(camera, 0.01, height)
     figures = []
     for row in summary.refinements:
         if row.object in images:
             verdict = "verified" if row.verified_success else "not verified"
             caption = f"{row.object} · {row.refiner} · {verdict} · {row.trials_used} trials used"
-            picture = overlay(images[row.object], row.start, row.best, row.verified_success, metres_per_pixel, jaw_m)
+            picture = overlay(images[row.object], row.start, row.best, row.verified_success, jaw_px, centimetre_px)
             figures.append((caption, picture))
     text = (
         "Red: the failed candidate a refiner started from; green: its best grasp, verified; orange: its best "
