@@ -162,3 +162,77 @@ def test_both_engines_lift_a_heavy_cube_only_when_its_own_friction_holds_its_wei
         runner = sim if engine == "mujoco" else make_engine(sim.object, replace(sim.config, engine=engine))
         outcomes[friction] = runner.execute(world, Perturbation()).lost_in
     assert outcomes == {1.0: "shake", 0.5: "lift"}
+
+
+BALL_URDF = """<?xml version="1.0"?>
+<robot name="ball">
+  <link name="base">
+    <contact><lateral_friction value="{friction}"/><spinning_friction value="{torsional}"/>
+      <rolling_friction value="0.0001"/></contact>
+    <inertial><mass value="0.1"/><inertia ixx="1.6e-5" ixy="0" ixz="0" iyy="1.6e-5" iyz="0" izz="1.6e-5"/></inertial>
+    <collision><geometry><sphere radius="0.02"/></geometry></collision>
+  </link>
+</robot>
+"""
+SLIP_SPIN = 1.0
+"""The held ball slips once it turns about the closing axis faster than this, rad/s (creep stays below 0.1)."""
+
+
+def _gripped_ball(tmp_path: Path, world: str, friction: float, torsional: float):
+    """A 4 cm ball gripped at its centre with gravity off, and the pads' closing axis (unit, world frame)."""
+    path = tmp_path / f"ball-{friction}-{torsional}.urdf"
+    path.write_text(BALL_URDF.format(friction=friction, torsional=torsional))
+    config = SimConfig(world=world, physics=PhysicsConfig(gravity=0.0), gripper=GripperConfig(grip_force=GRIP))
+    sim = GraspSimulator(str(path), config)
+    data = sim.grip(sim.to_world(rect_at(sim, 0.0, 0.0, 0.0, 0.06)))
+    left, right = sim.ids.pad_geoms
+    axis = data.geom_xpos[right] - data.geom_xpos[left]
+    return sim, data, axis / np.linalg.norm(axis)
+
+
+def _turn_about(data, body: int, start: np.ndarray, axis: np.ndarray) -> float:
+    """The body's rotation since orientation ``start`` about ``axis``, degrees."""
+    inverse, turned, velocity = np.zeros(4), np.zeros(4), np.zeros(3)
+    mujoco.mju_negQuat(inverse, start)
+    mujoco.mju_mulQuat(turned, data.xquat[body], inverse)
+    mujoco.mju_quat2Vel(velocity, turned, 1.0)
+    return math.degrees(float(velocity @ axis))
+
+
+def _slip_torque(tmp_path: Path, friction: float, torsional: float, rate: float = 0.05) -> float:
+    """Torque about the closing axis (N·m), ramped at ``rate`` N·m/s, at which the held ball spins in the pads."""
+    sim, data, axis = _gripped_ball(tmp_path, "realistic", friction, torsional)
+    model, body = sim._runner.model, sim.ids.object_body
+    dt = model.opt.timestep
+    for step in range(1, math.ceil(0.25 / (rate * dt))):  # to 2.5 × the largest limit tested
+        data.xfrc_applied[body, 3:] = rate * dt * step * axis
+        mujoco.mj_step(model, data)
+        if abs(float(data.cvel[body][:3] @ axis)) > SLIP_SPIN:
+            return rate * dt * step
+    return math.inf
+
+
+def test_a_ball_held_at_two_points_spins_once_the_torque_exceeds_twice_its_torsional_friction_times_the_grip(
+    tmp_path: Path,
+):
+    # Each pad touches the ball at (nearly) one point, whose torsional friction γ (metres) bounds the torque about
+    # the contact normal at γ·F: 2 · 0.005 m · 10 N = 0.1 N·m, and twice that at γ 0.01 m, whatever the sliding
+    # μ. The icosphere's facet gives each pad a few contact points up to 3 mm apart, whose sliding friction adds
+    # a little (measured 1.03 and 1.01 × 2γF at μ 0.5, 1.10 and 1.04 at μ 1.0).
+    slips = {(f, t): _slip_torque(tmp_path, f, t) / (2 * t * GRIP) for f in (0.5, 1.0) for t in (0.005, 0.01)}
+    assert all(0.95 < slip < 1.2 for slip in slips.values()), slips
+
+
+@pytest.mark.parametrize("friction", [0.5, 1.0])
+def test_below_its_torsional_limit_a_held_ball_does_not_turn_in_the_realistic_world(tmp_path: Path, friction):
+    # Half the torsional limit for 1 s. Real rubber sticks; MuJoCo's soft friction creeps, the torsional row
+    # (μ / γ)² more than the sliding rows at a given impratio. At the paper world's impratio 10 the ball turns
+    # 1.1° at μ 0.5 and 3.7° at μ 1.0 (the in-hand pivot of off-centre grasps, benchmarks/torsional_creep.py);
+    # at the realistic world's it turns under 0.5°.
+    sim, data, axis = _gripped_ball(tmp_path, "realistic", friction, 0.005)
+    model, body = sim._runner.model, sim.ids.object_body
+    start = data.xquat[body].copy()
+    for _ in range(round(1.0 / model.opt.timestep)):
+        data.xfrc_applied[body, 3:] = 0.5 * 2 * 0.005 * GRIP * axis
+        mujoco.mj_step(model, data)
+    assert abs(_turn_about(data, body, start, axis)) < 0.5

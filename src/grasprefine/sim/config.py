@@ -28,7 +28,8 @@ class PhysicsConfig:
         integrator: MuJoCo integrator name.
         solver: MuJoCo constraint solver name.
         cone: friction cone, ``elliptic`` or ``pyramidal``.
-        impratio: frictional-to-normal impedance ratio (higher: less slip creep).
+        impratio: frictional-to-normal impedance ratio (higher: less creep below the friction limit); None:
+            the world's (:attr:`grasprefine.sim.worlds.World.impratio`, resolved by :attr:`SimConfig.impratio`).
         iterations: solver iterations per step.
         friction: sliding, torsional and rolling friction of the table, and of the object under the
             ``uniform`` friction model (the ``paper`` world); under ``object`` the object's material decides.
@@ -41,7 +42,7 @@ class PhysicsConfig:
     integrator: str = "implicitfast"
     solver: str = "newton"
     cone: str = "elliptic"
-    impratio: float = 10.0
+    impratio: float | None = None
     iterations: int = 50
     friction: tuple[float, float, float] = (1.0, 0.005, 0.0001)
     solref: tuple[float, float] = (0.005, 1.0)
@@ -244,6 +245,11 @@ class SimConfig:
         """What the world decides: friction model, material defaults, depth sensor, drop and settling."""
         return WORLDS[self.world]
 
+    @property
+    def impratio(self) -> float:
+        """MuJoCo's frictional-to-normal impedance ratio: ``physics.impratio`` when set, else the world's."""
+        return self.settings.impratio if self.physics.impratio is None else self.physics.impratio
+
     def to_dict(self) -> dict:
         """Plain nested dictionary of every setting."""
         return asdict(self)
@@ -258,6 +264,7 @@ class SimConfig:
         """
         data = self.to_dict()
         data["camera"].pop("backend")
+        data["physics"]["impratio"] = self.impratio  # a setting of physics when the recorded digests were made
         data["ur5"] = data.pop("mount")  # the setting's name when the recorded digests were made
         if data["gripper"]["model"] == "rg2":  # the only gripper when the recorded digests were made
             data["gripper"].pop("model")

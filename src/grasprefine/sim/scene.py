@@ -100,7 +100,7 @@ def _set_options(spec: mujoco.MjSpec, config: SimConfig) -> None:
     spec.option.integrator = _INTEGRATORS[physics.integrator]
     spec.option.solver = _SOLVERS[physics.solver]
     spec.option.cone = _CONES[physics.cone]
-    spec.option.impratio = physics.impratio
+    spec.option.impratio = config.impratio
     spec.option.iterations = physics.iterations
     spec.option.gravity = [0.0, 0.0, physics.gravity]
     spec.visual.quality.offsamples = 0

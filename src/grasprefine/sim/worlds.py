@@ -20,6 +20,8 @@ after the hold            nothing                          transport 0.3 m at 0.
                                                            ``movel``); shake: five tugs of the object's weight,
                                                            0.5 s each (GraspDataGen) (:mod:`~.carry`)
 finger drive inertia      none (the fingers' 50 g)         0.2 kg per finger (removes the grip-force artefact)
+friction stiffness        MuJoCo impratio 10               impratio 100 (removes the in-hand creep below the
+                                                           friction limit)
 ========================  ===============================  ==================================================
 
 A trial's ``lost_in`` names the phase that lost an object (``lift``, ``hold``, ``transport``, ``shake``).
@@ -69,6 +71,8 @@ class World:
         shake: after the transport, the held object is shaken (None: no shake).
         finger_drive_inertia: inertia of each finger's drive reflected to the finger's slide, kilograms (MuJoCo
             joint ``armature``): the geared motor a real gripper's fingers hang on; 0: the fingers' mass alone.
+        impratio: MuJoCo's ratio of the normal to the frictional rows' regularisation, unless
+            ``PhysicsConfig.impratio`` sets it: the higher, the less a contact creeps below its friction limit.
     """
 
     name: str
@@ -82,6 +86,7 @@ class World:
     transport: TransportConfig | None = None
     shake: ShakeConfig | None = None
     finger_drive_inertia: float = 0.0
+    impratio: float = 10.0
 
     def __post_init__(self) -> None:
         if self.friction_model not in FRICTION_MODELS:
@@ -90,6 +95,8 @@ class World:
             raise ValueError(f"drop_pose must be one of {DROP_POSES}, got {self.drop_pose!r}")
         if self.settle_damping < 0 or self.min_gyration_radius < 0 or self.finger_drive_inertia < 0:
             raise ValueError("settle_damping, min_gyration_radius and finger_drive_inertia must be non-negative")
+        if not self.impratio > 0:
+            raise ValueError(f"impratio must be positive, got {self.impratio}")
 
 
 PAPER = World(
@@ -124,6 +131,12 @@ REALISTIC = World(
     # 49/51/52 of 54), at no cost in time. A geared finger drive reflects a rotor's inertia times the square of
     # its transmission ratio to the finger, easily kilograms; 0.2 kg is the least tried that removes the artefact.
     finger_drive_inertia=0.2,
+    # Measured (benchmarks/friction_impratio.py, the 128 labeller candidates of urdfs 0–24, 3 trials each): at
+    # impratio 10 a third of the trials (119/384) end lifted_rotated, objects pivoting in the hand under torques
+    # far below their torsional limit (MuJoCo's elliptic cone makes the torsional row (μ / γ)² softer than the
+    # sliding rows); 30 leaves 37, 100, 300 and 1000 leave 9 and agree within one trial of 384, at 170, 196 and
+    # 219 ms per trial against 170 at 10. 100 is the least tried at which the outcomes stop changing.
+    impratio=100.0,
 )
 
 WORLDS: dict[str, World] = {world.name: world for world in (PAPER, REALISTIC)}

@@ -1,0 +1,90 @@
+"""The friction rows' stiffness (MuJoCo's ``impratio``) against what the realistic world's trials report.
+
+MuJoCo's friction is a soft constraint: below the Coulomb limit a held object still creeps at a rate that
+falls as ``impratio`` (the ratio of the normal to the frictional rows' regularisation) rises. The elliptic
+cone scales the torsional row's regularisation by (sliding / torsional friction)², so the pivot of an object
+about the pads' contact normal creeps (μ / μ_torsional)² times more than a slide, and a grasp off the centre
+of mass turns in the hand under torques far below its torsional limit (``benchmarks/torsional_creep.py``).
+Real rubber on a rigid object does not creep below the limit, so a physically honest setting is one at which
+the outcomes stop depending on it.
+
+Every labeller candidate of urdfs 0 … N-1 (the realistic world, 3 seeded trials, one thread) is tried at each
+``impratio`` (and timestep); per setting the table counts the trials by outcome, the median in-hand rotation of
+the lifted ones and the time per trial.
+
+    .venv/bin/python benchmarks/friction_impratio.py --objects 25
+    .venv/bin/python benchmarks/friction_impratio.py --objects 25 --impratios 10 100 --timesteps 0.002 0.001
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import time
+
+import numpy as np
+
+from grasprefine.evaluation import label_simulator_image
+from grasprefine.sim import PhysicsConfig, SimConfig, make_engine
+from grasprefine.types import GraspRefineError, Outcome
+
+WORLD = "realistic"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--objects", type=int, default=25, help="urdfs objects 0 … N-1")
+    parser.add_argument("--impratios", type=float, nargs="+", default=[10.0, 30.0, 100.0, 300.0, 1000.0])
+    parser.add_argument("--timesteps", type=float, nargs="+", default=[0.002], help="seconds")
+    args = parser.parse_args()
+    settings = {
+        (step, ratio): SimConfig(world=WORLD, physics=PhysicsConfig(timestep=step, impratio=ratio))
+        for step in args.timesteps
+        for ratio in args.impratios
+    }
+    outcomes: dict[tuple[float, float], collections.Counter] = {key: collections.Counter() for key in settings}
+    rotations: dict[tuple[float, float], list[float]] = {key: [] for key in settings}
+    seconds = dict.fromkeys(settings, 0.0)
+    candidates = 0
+    for index in range(args.objects):
+        spec = f"urdfs:{index}"
+        try:
+            reference = make_engine(spec, SimConfig(world=WORLD))
+            if reference.exceeds_gripper:
+                continue
+            rects = [c.rect for c in label_simulator_image(reference).candidates]
+            engines = {key: make_engine(spec, config) for key, config in settings.items()}
+        except GraspRefineError as error:
+            print(f"{spec}: {error}")
+            continue
+        candidates += len(rects)
+        for key, engine in engines.items():
+            started = time.perf_counter()
+            results = engine.evaluate_many(rects, trials=3, seed=0, workers=1, force=True)
+            seconds[key] += time.perf_counter() - started
+            for result in results:
+                for trial in result.trials:
+                    outcomes[key]["sim error" if trial.sim_error else trial.outcome] += 1
+                    if trial.outcome in (Outcome.LIFTED_STABLE, Outcome.LIFTED_ROTATED):
+                        rotations[key].append(trial.rotation_deg)
+            engine.close()
+        print(f"{spec}: {len(rects)} candidates", flush=True)
+    trials = 3 * candidates
+    print(f"\n{WORLD} world: {candidates} candidates of urdfs 0–{args.objects - 1}, 3 seeded trials each ({trials})")
+    print(
+        "| timestep | impratio | lifted stable | lifted rotated | dropped | not lifted | sim error "
+        "| median rotation lifted | time per trial |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    for (step, ratio), counts in outcomes.items():
+        lifted = rotations[step, ratio]
+        print(
+            f"| {step * 1000:g} ms | {ratio:g} | {counts[Outcome.LIFTED_STABLE]} | {counts[Outcome.LIFTED_ROTATED]} "
+            f"| {counts[Outcome.DROPPED]} | {counts[Outcome.NO_LIFT]} | {counts['sim error']} "
+            f"| {np.median(lifted) if lifted else float('nan'):.1f}° "
+            f"| {seconds[step, ratio] / max(trials, 1) * 1000:.0f} ms |"
+        )
+
+
+if __name__ == "__main__":
+    main()
