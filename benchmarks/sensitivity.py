@@ -1,12 +1,14 @@
-"""Physical sensitivity of geometric candidates: object friction, grip force, mass and the depth sensor.
+"""Physical sensitivity of geometric candidates: object friction, torsional friction, grip force, mass, sensor.
 
     nice -n 5 python benchmarks/sensitivity.py --urdfs 100 --dexnet data/dexnet_kit \\
         --workers 2 --pybullet --out /tmp/sensitivity --figure docs/figures/sensitivity.png
 
 Base: the ``realistic`` world (the object's friction decides every contact of the object; the random URDFs
 state μ 1.0 and 0.1 kg, meshes get μ 0.5 and 1000 kg/m³). One factor is swept at a time around the base:
-the object's sliding friction (every object's material overridden), the grip force, the object's mass (mass
-and any stated inertia scaled together) and the sensor model on/off; the ``paper`` world is the reference.
+the object's sliding friction (every object's material overridden), its torsional friction (metres, the
+resistance to a turn about the pads' contact normal; overridden likewise), the grip force, the object's mass
+(mass and any stated inertia scaled together) and the sensor model on/off; the ``paper`` world is the
+reference.
 
 Per object the base simulator is built once (settled, rendered), the labeller runs once on the sensed depth
 (and once on the exact depth for "sensor off"), and the same candidates are then tried with N = 3 seeded
@@ -46,6 +48,8 @@ from grasprefine.types import GraspRefineError
 TRIALS = 3
 SEED = 0
 FRICTIONS = (0.3, 0.5, 0.7, 1.0)
+TORSIONALS = (0.0025, 0.005, 0.01)
+"""Torsional friction coefficients swept, metres: half, once and twice MuJoCo's default 0.005."""
 FORCES = (5.0, 10.0, 20.0, 40.0)
 MASS_SCALES = (0.5, 1.0, 2.0)
 BASE_FORCE = 20.0
@@ -56,6 +60,7 @@ def _setting_names() -> list[str]:
     return (
         ["base"]
         + [f"friction={f}" for f in FRICTIONS]
+        + [f"torsional={t}" for t in TORSIONALS]
         + [f"force={f:g}" for f in FORCES]
         + [f"mass×{m:g}" for m in MASS_SCALES]
         + ["sensor=off", "paper"]
@@ -64,6 +69,11 @@ def _setting_names() -> list[str]:
 
 def _with_friction(obj, friction: float):
     material = dataclasses.replace(obj.material, friction=friction, friction_source=OVERRIDE_SOURCE)
+    return dataclasses.replace(obj, material=material)
+
+
+def _with_torsional(obj, torsional: float):
+    material = dataclasses.replace(obj.material, spinning_friction=torsional, spinning_friction_source=OVERRIDE_SOURCE)
     return dataclasses.replace(obj, material=material)
 
 
@@ -131,6 +141,12 @@ def _one(spec: str, pybullet: bool) -> dict:
             same = abs(f - base_friction) < 1e-12
             variant = None if same else _with_friction(sim.object, f)
             settings[f"friction={f}"] = base if same else _variant(variant, config, rects, on.reason)
+        base_torsional = sim.object.material.spinning_friction
+        out["base_material"]["spinning_friction"] = base_torsional
+        for t in TORSIONALS:
+            same = abs(t - base_torsional) < 1e-12
+            variant = None if same else _with_torsional(sim.object, t)
+            settings[f"torsional={t}"] = base if same else _variant(variant, config, rects, on.reason)
         for force in FORCES:
             grip = dataclasses.replace(config.gripper, grip_force=force)
             settings[f"force={force:g}"] = (
@@ -225,11 +241,12 @@ def figure(all_rows: dict[str, list[dict]], path: Path) -> None:
 
     factors = [
         ("object friction μ", [f"friction={f}" for f in FRICTIONS], list(FRICTIONS)),
+        ("torsional friction (mm)", [f"torsional={t}" for t in TORSIONALS], [1000 * t for t in TORSIONALS]),
         ("grip force (N)", [f"force={f:g}" for f in FORCES], list(FORCES)),
         ("mass scale", [f"mass×{m:g}" for m in MASS_SCALES], list(MASS_SCALES)),
         ("sensor model", ["sensor=off", "base"], [0, 1]),
     ]
-    fig, axes = plt.subplots(1, 4, figsize=(11, 2.9), sharey=True, dpi=80)
+    fig, axes = plt.subplots(1, 5, figsize=(13.5, 2.9), sharey=True, dpi=80)
     styles = {"urdfs": "tab:blue", "dexnet_kit": "tab:orange"}
     for ax, (label, settings, xs) in zip(axes, factors, strict=True):
         for name, rows in all_rows.items():
