@@ -2,11 +2,11 @@
 
 MuJoCo's friction is a soft constraint: below the Coulomb limit a held object still creeps at a rate that
 falls as ``impratio`` (the ratio of the normal to the frictional rows' regularisation) rises. The elliptic
-cone scales the torsional row's regularisation by (sliding / torsional friction)², so the pivot of an object
-about the pads' contact normal creeps (μ / μ_torsional)² times more than a slide, and a grasp off the centre
-of mass turns in the hand under torques far below its torsional limit (``benchmarks/torsional_creep.py``).
-Real rubber on a rigid object does not creep below the limit, so a physically honest setting is one at which
-the outcomes stop depending on it.
+cone sets the torsional row's regularisation to the sliding rows' times (sliding / torsional friction)² (m⁻²),
+so at a given fraction of its limit an object's pivot about the pads' contact normal creeps as μ² / μ_torsional
+over impratio, and a grasp off the centre of mass turns in the hand under torques far below its torsional
+limit (``benchmarks/torsional_creep.py``). A rubber pad on a rigid object shows micro-slip, not degrees of turn,
+below the limit, so a physically honest setting is one at which the outcomes stop depending on it.
 
 Every labeller candidate of urdfs 0 … N-1 (the realistic world, 3 seeded trials, one thread) is tried at each
 ``impratio`` (and timestep); per setting the table counts the trials by outcome, the median in-hand rotation of

@@ -2,6 +2,8 @@
 
 Holding force: two pads squeezing with F newtons each hold an object against a pull along the pads of up to
 2·μ·F (Coulomb). Sliding on the table: a horizontal push moves a resting object once it exceeds μ·m·g.
+Torsion: a ball held at two points spins once a torque about the closing axis exceeds 2·γ·F (γ the torsional
+friction, metres), and below that it barely turns.
 """
 
 from __future__ import annotations
@@ -178,11 +180,15 @@ SLIP_SPIN = 1.0
 """The held ball slips once it turns about the closing axis faster than this, rad/s (creep stays below 0.1)."""
 
 
-def _gripped_ball(tmp_path: Path, world: str, friction: float, torsional: float):
-    """A 4 cm ball gripped at its centre with gravity off, and the pads' closing axis (unit, world frame)."""
+def _gripped_ball(
+    tmp_path: Path, friction: float, torsional: float, impratio: float | None = None
+) -> tuple[GraspSimulator, mujoco.MjData, np.ndarray]:
+    """A 4 cm ball gripped at its centre in the realistic world with gravity off (at ``impratio``, None: the
+    world's), its data, and the pads' closing axis (unit, world frame)."""
     path = tmp_path / f"ball-{friction}-{torsional}.urdf"
     path.write_text(BALL_URDF.format(friction=friction, torsional=torsional))
-    config = SimConfig(world=world, physics=PhysicsConfig(gravity=0.0), gripper=GripperConfig(grip_force=GRIP))
+    physics = PhysicsConfig(gravity=0.0, impratio=impratio)
+    config = SimConfig(world="realistic", physics=physics, gripper=GripperConfig(grip_force=GRIP))
     sim = GraspSimulator(str(path), config)
     data = sim.grip(sim.to_world(rect_at(sim, 0.0, 0.0, 0.0, 0.06)))
     left, right = sim.ids.pad_geoms
@@ -201,7 +207,7 @@ def _turn_about(data, body: int, start: np.ndarray, axis: np.ndarray) -> float:
 
 def _slip_torque(tmp_path: Path, friction: float, torsional: float, rate: float = 0.05) -> float:
     """Torque about the closing axis (N·m), ramped at ``rate`` N·m/s, at which the held ball spins in the pads."""
-    sim, data, axis = _gripped_ball(tmp_path, "realistic", friction, torsional)
+    sim, data, axis = _gripped_ball(tmp_path, friction, torsional)
     model, body = sim._runner.model, sim.ids.object_body
     dt = model.opt.timestep
     for step in range(1, math.ceil(0.25 / (rate * dt))):  # to 2.5 × the largest limit tested
@@ -223,16 +229,23 @@ def test_a_ball_held_at_two_points_spins_once_the_torque_exceeds_twice_its_torsi
     assert all(0.95 < slip < 1.2 for slip in slips.values()), slips
 
 
-@pytest.mark.parametrize("friction", [0.5, 1.0])
-def test_below_its_torsional_limit_a_held_ball_does_not_turn_in_the_realistic_world(tmp_path: Path, friction):
-    # Half the torsional limit for 1 s. Real rubber sticks; MuJoCo's soft friction creeps, the torsional row
-    # (μ / γ)² more than the sliding rows at a given impratio. At the paper world's impratio 10 the ball turns
-    # 1.1° at μ 0.5 and 3.7° at μ 1.0 (the in-hand pivot of off-centre grasps, benchmarks/torsional_creep.py);
-    # at the realistic world's it turns under 0.5°.
-    sim, data, axis = _gripped_ball(tmp_path, "realistic", friction, 0.005)
+def _turn_at_half_the_torsional_limit(tmp_path: Path, friction: float, impratio: float | None) -> float:
+    """How far (degrees) the held ball turns about the closing axis in 1 s under half its torsional limit."""
+    sim, data, axis = _gripped_ball(tmp_path, friction, 0.005, impratio)
     model, body = sim._runner.model, sim.ids.object_body
     start = data.xquat[body].copy()
     for _ in range(round(1.0 / model.opt.timestep)):
         data.xfrc_applied[body, 3:] = 0.5 * 2 * 0.005 * GRIP * axis
         mujoco.mj_step(model, data)
-    assert abs(_turn_about(data, body, start, axis)) < 0.5
+    return abs(_turn_about(data, body, start, axis))
+
+
+@pytest.mark.parametrize("friction", [0.5, 1.0])
+def test_below_its_torsional_limit_a_held_ball_barely_turns_in_the_realistic_world(tmp_path: Path, friction):
+    # Half the torsional limit for 1 s. MuJoCo's soft friction creeps below the limit, and the elliptic cone's
+    # torsional row creeps the more the larger μ / γ (its regularisation is that of the sliding rows times
+    # (μ / γ)², 4·10⁴ m⁻² at μ 1 and γ 0.005 m). At MuJoCo's impratio 10 (the paper world's) the ball turns
+    # 1.1° at μ 0.5 and 3.7° at μ 1.0: the in-hand pivot of off-centre grasps (benchmarks/torsional_creep.py).
+    # At the realistic world's 100 it turns 0.13° and 0.40°.
+    assert _turn_at_half_the_torsional_limit(tmp_path, friction, None) < 0.5
+    assert _turn_at_half_the_torsional_limit(tmp_path, friction, 10.0) > 1.0

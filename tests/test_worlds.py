@@ -7,8 +7,8 @@ import json
 
 import pytest
 
-from grasprefine.pipeline.config import load_config
-from grasprefine.sim import GraspSimulator, GripperConfig, SimConfig
+from grasprefine.pipeline.config import RunConfig, load_config
+from grasprefine.sim import GraspSimulator, GripperConfig, PhysicsConfig, SimConfig
 from grasprefine.sim.worlds import DEFAULT_WORLD, WORLDS
 from grasprefine.types import GraspRect
 
@@ -24,6 +24,23 @@ def test_paper_digests_are_those_made_before_worlds_existed():
     assert SimConfig().digest == "5b530def09baa740"
     assert SimConfig(gripper=GripperConfig(grip_force=5.0)).digest == "77c8e00bbb740f32"
     assert SimConfig(world="realistic").digest not in {SimConfig().digest, "5b530def09baa740"}
+
+
+def test_the_friction_stiffness_is_the_worlds_unless_set_and_a_written_value_is_the_same_setting(tmp_path):
+    assert SimConfig().impratio == 10.0 and SimConfig(world="realistic").impratio == 100.0
+    explicit = SimConfig(world="realistic", physics=PhysicsConfig(impratio=30.0))
+    assert explicit.impratio == 30.0
+    assert GraspSimulator("box:0.04x0.04x0.04", explicit).model.opt.impratio == 30.0
+    assert GraspSimulator("box:0.04x0.04x0.04", SimConfig(world="realistic")).model.opt.impratio == 100.0
+    # Runs saved before the world decided it wrote the paper world's 10 out: the same setting, the same digest.
+    assert SimConfig(physics=PhysicsConfig(impratio=10.0)).to_dict() == SimConfig().to_dict()
+    assert SimConfig(physics=PhysicsConfig(impratio=10.0)).digest == SimConfig().digest
+    assert RunConfig().to_dict()["sim"]["physics"]["impratio"] == 10.0
+    path = tmp_path / "run.toml"
+    path.write_text("[sim.physics]\nimpratio = 30\n")
+    assert load_config(path).sim.impratio == 30.0
+    with pytest.raises(ValueError, match="impratio must be positive"):
+        PhysicsConfig(impratio=0.0)
 
 
 def test_the_world_is_chosen_in_a_run_config(tmp_path):

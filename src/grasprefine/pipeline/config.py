@@ -153,7 +153,15 @@ class RunConfig:
         settings under its registry name, beside the run's own fields."""
         values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in _KEYED}
         values |= self.refiner_settings | self.objective_settings
-        return {key: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v for key, v in values.items()}
+        return {key: _plain(v) for key, v in values.items()}
+
+
+def _plain(value: Any) -> Any:
+    """A setting as saved: a config's own ``to_dict`` where it has one (``SimConfig`` resolves what its world
+    decides), a dataclass's fields, else the value itself."""
+    if isinstance(value, SimConfig):
+        return value.to_dict()
+    return dataclasses.asdict(value) if dataclasses.is_dataclass(value) else value
 
 
 _KEYED = ("refiner_settings", "objective_settings")

@@ -49,6 +49,10 @@ class PhysicsConfig:
     solimp: tuple[float, float, float] = (0.95, 0.99, 0.001)
     gravity: float = -9.81
 
+    def __post_init__(self) -> None:
+        if self.impratio is not None and not self.impratio > 0:
+            raise ValueError(f"impratio must be positive (or unset: the world's), got {self.impratio}")
+
 
 @dataclass(frozen=True)
 class CameraConfig:
@@ -251,8 +255,11 @@ class SimConfig:
         return self.settings.impratio if self.physics.impratio is None else self.physics.impratio
 
     def to_dict(self) -> dict:
-        """Plain nested dictionary of every setting."""
-        return asdict(self)
+        """Plain nested dictionary of every setting, ``physics.impratio`` resolved (:attr:`impratio`), so a
+        setting left to the world and the same value written out are one setting."""
+        data = asdict(self)
+        data["physics"]["impratio"] = self.impratio
+        return data
 
     @functools.cached_property
     def digest(self) -> str:
@@ -264,7 +271,6 @@ class SimConfig:
         """
         data = self.to_dict()
         data["camera"].pop("backend")
-        data["physics"]["impratio"] = self.impratio  # a setting of physics when the recorded digests were made
         data["ur5"] = data.pop("mount")  # the setting's name when the recorded digests were made
         if data["gripper"]["model"] == "rg2":  # the only gripper when the recorded digests were made
             data["gripper"].pop("model")

@@ -20,8 +20,8 @@ after the hold            nothing                          transport 0.3 m at 0.
                                                            ``movel``); shake: five tugs of the object's weight,
                                                            0.5 s each (GraspDataGen) (:mod:`~.carry`)
 finger drive inertia      none (the fingers' 50 g)         0.2 kg per finger (removes the grip-force artefact)
-friction stiffness        MuJoCo impratio 10               impratio 100 (removes the in-hand creep below the
-                                                           friction limit)
+friction stiffness        MuJoCo impratio 10               impratio 100 (cuts the in-hand creep below the
+                                                           friction limit about tenfold)
 ========================  ===============================  ==================================================
 
 A trial's ``lost_in`` names the phase that lost an object (``lift``, ``hold``, ``transport``, ``shake``).
@@ -134,7 +134,7 @@ REALISTIC = World(
     # Measured (benchmarks/friction_impratio.py, the 128 labeller candidates of urdfs 0–24, 3 trials each): at
     # impratio 10 a third of the trials (119/384) end lifted_rotated, objects pivoting in the hand under torques
     # far below their torsional limit (MuJoCo's elliptic cone makes the torsional row (μ / γ)² softer than the
-    # sliding rows); 30 leaves 37, 100, 300 and 1000 leave 9 and agree within one trial of 384, at 170, 196 and
+    # sliding rows, in m⁻²); 30 leaves 37, 100, 300 and 1000 leave 9 and agree within one trial of 384, at 170, 196 and
     # 219 ms per trial against 170 at 10. 100 is the least tried at which the outcomes stop changing.
     impratio=100.0,
 )
