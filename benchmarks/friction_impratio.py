@@ -9,11 +9,13 @@ limit (``benchmarks/torsional_creep.py``). A rubber pad on a rigid object shows 
 below the limit, so a physically honest setting is one at which the outcomes stop depending on it.
 
 Every labeller candidate of urdfs 0 … N-1 (the realistic world, 3 seeded trials, one thread) is tried at each
-``impratio`` (and timestep); per setting the table counts the trials by outcome, the median in-hand rotation of
-the lifted ones and the time per trial.
+``impratio`` (and timestep, and number of MuJoCo noslip iterations: a post-solve pass that removes slip
+velocity, the alternative MuJoCo offers; 0 is off); per setting the table counts the trials by outcome, the
+median in-hand rotation of the lifted ones and the time per trial.
 
     .venv/bin/python benchmarks/friction_impratio.py --objects 25
     .venv/bin/python benchmarks/friction_impratio.py --objects 25 --impratios 10 100 --timesteps 0.002 0.001
+    .venv/bin/python benchmarks/friction_impratio.py --objects 25 --impratios 10 100 --noslip 0 10
 """
 
 from __future__ import annotations
@@ -36,14 +38,16 @@ def main() -> None:
     parser.add_argument("--objects", type=int, default=25, help="urdfs objects 0 … N-1")
     parser.add_argument("--impratios", type=float, nargs="+", default=[10.0, 30.0, 100.0, 300.0, 1000.0])
     parser.add_argument("--timesteps", type=float, nargs="+", default=[0.002], help="seconds")
+    parser.add_argument("--noslip", type=int, nargs="+", default=[0], help="MuJoCo noslip iterations (0: off)")
     args = parser.parse_args()
     settings = {
-        (step, ratio): SimConfig(world=WORLD, physics=PhysicsConfig(timestep=step, impratio=ratio))
+        (step, ratio, noslip): SimConfig(world=WORLD, physics=PhysicsConfig(timestep=step, impratio=ratio))
         for step in args.timesteps
         for ratio in args.impratios
+        for noslip in args.noslip
     }
-    outcomes: dict[tuple[float, float], collections.Counter] = {key: collections.Counter() for key in settings}
-    rotations: dict[tuple[float, float], list[float]] = {key: [] for key in settings}
+    outcomes: dict[tuple, collections.Counter] = {key: collections.Counter() for key in settings}
+    rotations: dict[tuple, list[float]] = {key: [] for key in settings}
     seconds = dict.fromkeys(settings, 0.0)
     candidates = 0
     for index in range(args.objects):
@@ -54,6 +58,8 @@ def main() -> None:
                 continue
             rects = [c.rect for c in label_simulator_image(reference).candidates]
             engines = {key: make_engine(spec, config) for key, config in settings.items()}
+            for (_, _, noslip), engine in engines.items():
+                engine.model.opt.noslip_iterations = noslip  # the trials' model (one thread: the main runner's)
         except GraspRefineError as error:
             print(f"{spec}: {error}")
             continue
@@ -72,17 +78,17 @@ def main() -> None:
     trials = 3 * candidates
     print(f"\n{WORLD} world: {candidates} candidates of urdfs 0–{args.objects - 1}, 3 seeded trials each ({trials})")
     print(
-        "| timestep | impratio | lifted stable | lifted rotated | dropped | not lifted | sim error "
+        "| timestep | impratio | noslip iterations | lifted stable | lifted rotated | dropped | not lifted | sim error "
         "| median rotation lifted | time per trial |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
-    for (step, ratio), counts in outcomes.items():
-        lifted = rotations[step, ratio]
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for (step, ratio, noslip), counts in outcomes.items():
+        lifted = rotations[step, ratio, noslip]
         print(
-            f"| {step * 1000:g} ms | {ratio:g} | {counts[Outcome.LIFTED_STABLE]} | {counts[Outcome.LIFTED_ROTATED]} "
-            f"| {counts[Outcome.DROPPED]} | {counts[Outcome.NO_LIFT]} | {counts['sim error']} "
-            f"| {np.median(lifted) if lifted else float('nan'):.1f}° "
-            f"| {seconds[step, ratio] / max(trials, 1) * 1000:.0f} ms |"
+            f"| {step * 1000:g} ms | {ratio:g} | {noslip} | {counts[Outcome.LIFTED_STABLE]} "
+            f"| {counts[Outcome.LIFTED_ROTATED]} | {counts[Outcome.DROPPED]} | {counts[Outcome.NO_LIFT]} "
+            f"| {counts['sim error']} | {np.median(lifted) if lifted else float('nan'):.1f}° "
+            f"| {seconds[step, ratio, noslip] / max(trials, 1) * 1000:.0f} ms |"
         )
 
 
