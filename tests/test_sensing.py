@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from grasprefine.labeling import label_image
+from grasprefine.objects import seed_key
 from grasprefine.sensing import DepthSensorConfig, apply_depth_sensor, depth_edges, occlusion_shadow
-from grasprefine.sim import GraspSimulator
+from grasprefine.sim import GraspSimulator, SimConfig
 from grasprefine.types import CameraModel
 
 CAMERA = CameraModel.from_fovy(640, 480, 45.0, (0.0, 0.0, 0.7))
@@ -64,6 +65,31 @@ def test_same_seed_same_image_other_seed_other_image():
     b = apply_depth_sensor(depth, CAMERA, REALISTIC, np.random.default_rng(7))
     c = apply_depth_sensor(depth, CAMERA, REALISTIC, np.random.default_rng(8))
     assert np.array_equal(a, b, equal_nan=True) and not np.array_equal(a, c, equal_nan=True)
+
+
+BLOCK_URDF = """<?xml version="1.0"?>
+<robot name="block"><link name="base">
+  <inertial><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+  <collision><geometry><box size="0.05 0.03 0.02"/></geometry></collision>
+</link></robot>
+"""
+
+
+def test_one_file_named_from_two_folders_is_sensed_alike_and_another_file_is_not(tmp_path, monkeypatch):
+    # The noise is seeded by the file's name, not by how its path is spelled: a user's documented command run
+    # from another folder or machine sees the same image.
+    for folder, name in (("a", "block.urdf"), ("b/c", "block.urdf"), ("a", "brick.urdf")):
+        (tmp_path / folder).mkdir(parents=True, exist_ok=True)
+        (tmp_path / folder / name).write_text(BLOCK_URDF)
+    monkeypatch.chdir(tmp_path)
+    config = SimConfig(world="realistic")
+    relative = GraspSimulator("a/block.urdf", config).sensed_depth(0)
+    absolute = GraspSimulator(str(tmp_path / "b" / "c" / "block.urdf"), config).sensed_depth(0)
+    other = GraspSimulator("a/brick.urdf", config).sensed_depth(0)
+    assert np.array_equal(relative, absolute, equal_nan=True)
+    assert not np.array_equal(relative, other, equal_nan=True)
+    assert seed_key("../kit/mug.obj") == seed_key("/home/me/kit/mug.obj") == "mug.obj"
+    assert seed_key("urdfs:3") == "urdfs:3" and seed_key("box:0.1x0.1x0.1") == "box:0.1x0.1x0.1"
 
 
 @pytest.fixture(scope="module")

@@ -160,6 +160,17 @@ def load_object(spec: str, config: ObjectConfig | None = None) -> ObjectModel:
     raise ObjectError(spec, f"not a URDF or mesh path nor a known source ({known})")
 
 
+def seed_key(spec: str) -> str:
+    """The part of an object's specification that seeds its random draws (sensor noise, per-object seeds): a
+    URDF's or mesh's file name, so that one file draws the same numbers whichever folder or spelling names it
+    (``../kit/mug.obj``, ``/home/me/kit/mug.obj``) and on every machine; a prefixed source (``urdfs:N``,
+    ``box:…``) in full."""
+    prefix, sep, _ = spec.partition(":")
+    if sep and prefix in _PREFIXED:
+        return spec
+    return Path(spec).name
+
+
 def dataset_objects(path: str | Path) -> list[str]:
     """Specification strings of a dataset folder's objects, sorted by path.
 

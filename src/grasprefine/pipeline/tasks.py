@@ -15,6 +15,7 @@ import numpy as np
 from grasprefine.agents import make_refiner, run_refiner
 from grasprefine.evaluation import ObjectClass, ObjectEvaluation, evaluate_object
 from grasprefine.objectives import Objective
+from grasprefine.objects import seed_key
 from grasprefine.pipeline.config import RefineMode, RunConfig
 from grasprefine.refinement import RefinementSession
 from grasprefine.sim import Engine
@@ -30,8 +31,10 @@ from grasprefine.store import (
 
 
 def object_rng(config: RunConfig, name: str, purpose: int) -> np.random.Generator:
-    """A generator for ``purpose`` on object ``name``, independent of the order objects run in."""
-    return np.random.default_rng(np.random.SeedSequence([config.seed, zlib.crc32(name.encode()), purpose]))
+    """A generator for ``purpose`` on object ``name``, independent of the order objects run in and of the folder
+    its file is named from (:func:`~grasprefine.objects.seed_key`)."""
+    key = zlib.crc32(seed_key(name).encode())
+    return np.random.default_rng(np.random.SeedSequence([config.seed, key, purpose]))
 
 
 def process_object(position: int, name: str, config: RunConfig) -> ObjectRecord:

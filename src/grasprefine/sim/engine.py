@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from grasprefine.objects import Material, ObjectModel
+from grasprefine.objects import Material, ObjectModel, seed_key
 from grasprefine.sensing import apply_depth_sensor
 from grasprefine.sim.camera import OverheadImage
 from grasprefine.sim.config import SimConfig
@@ -101,15 +101,15 @@ class Engine(ABC):
         what the labeller is to be given. :meth:`to_world` always uses the exact :attr:`image` depth.
 
         With the sensor off (``paper``) this is the exact depth itself. Otherwise the noise is drawn from a
-        generator seeded by ``seed`` and the object's name (CRC-32), so the same object, world and seed give
-        the same image in any process.
+        generator seeded by ``seed`` and the object's :func:`~grasprefine.objects.seed_key` (CRC-32), so the
+        same object, world and seed give the same image in any process, folder and machine.
         """
         sensor = self.config.settings.sensor
         if not sensor.enabled:
             return self.image.depth
         sensed: dict[int, np.ndarray] = self.__dict__.setdefault("_sensed", {})
         if seed not in sensed:
-            rng = np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(self.name.encode())]))
+            rng = np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(seed_key(self.name).encode())]))
             sensed[seed] = apply_depth_sensor(self.image.depth, self.camera, sensor, rng)
         return sensed[seed]
 
