@@ -249,7 +249,9 @@ def test_open_run_refuses_a_missing_or_mismatched_configuration(tmp_path, small_
     with pytest.raises(RunFolderError, match="no such run folder"):
         open_run(tmp_path / "missing")
     with open_run(small_run) as run:
-        assert run.config == RunConfig(objects=2, refiners=("cem",), refine="failed", budget=30)
+        # Compared as saved: the run writes its world's impratio out, a fresh config leaves it to the world.
+        assert run.config.to_dict() == RunConfig(objects=2, refiners=("cem",), refine="failed", budget=30).to_dict()
+        assert run.config.sim.physics.impratio == 10.0 and RunConfig().sim.physics.impratio is None
     ResultStore(tmp_path / "results.sqlite").close()
     with pytest.raises(RunFolderError, match="no saved configuration"):
         open_run(tmp_path)
