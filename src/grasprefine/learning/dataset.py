@@ -53,7 +53,7 @@ from grasprefine.lattice import STEP, GraspLattice, lattice_around
 from grasprefine.learning.crop import CropConfig, grasp_crops, opening_m
 from grasprefine.objectives.paper import TRIALS, ResultCache, cached_results
 from grasprefine.objectives.robust import RobustConfig, estimate_robust
-from grasprefine.objects import seed_key
+from grasprefine.objects import object_seed
 from grasprefine.objects.urdfs import URDF_COUNT
 from grasprefine.sim import Engine, SimConfig
 from grasprefine.types import GraspRefineError, GraspResult, Outcome
@@ -123,9 +123,8 @@ def shard_name(spec: str) -> str:
 
 
 def object_rng(seed: int, spec: str) -> np.random.Generator:
-    """The generator of one object's grasp draws, from (seed, the object's
-    :func:`~grasprefine.objects.seed_key`)."""
-    return np.random.default_rng([seed, zlib.crc32(seed_key(spec).encode())])
+    """The generator of one object's grasp draws, from (seed, :func:`~grasprefine.objects.object_seed`)."""
+    return np.random.default_rng([seed, object_seed(spec)])
 
 
 def manifest_header(config: DatasetConfig, sim_config: SimConfig, seed: int) -> dict[str, Any]:

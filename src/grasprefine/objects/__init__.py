@@ -3,7 +3,7 @@
 from grasprefine.objects.materials import Material, MaterialDefaults, MaterialOverride
 from grasprefine.objects.meshfile import DecompositionConfig
 from grasprefine.objects.model import ObjectLimits, ObjectModel
-from grasprefine.objects.spec import ObjectConfig, dataset_objects, load_object, seed_key
+from grasprefine.objects.spec import ObjectConfig, dataset_objects, load_object, object_seed, seed_key
 
 __all__ = [
     "DecompositionConfig",
@@ -15,5 +15,6 @@ __all__ = [
     "ObjectModel",
     "dataset_objects",
     "load_object",
+    "object_seed",
     "seed_key",
 ]

@@ -12,6 +12,7 @@ What an object's own description does not give comes from :attr:`ObjectConfig.ma
 
 from __future__ import annotations
 
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -169,6 +170,11 @@ def seed_key(spec: str) -> str:
     if sep and prefix in _PREFIXED:
         return spec
     return Path(spec).name
+
+
+def object_seed(spec: str) -> int:
+    """The integer an object contributes to the seeds of its random draws: CRC-32 of its :func:`seed_key`."""
+    return zlib.crc32(seed_key(spec).encode())
 
 
 def dataset_objects(path: str | Path) -> list[str]:

@@ -7,7 +7,6 @@ object's name, never from the order in which objects run, so any executor gives 
 from __future__ import annotations
 
 import time
-import zlib
 
 import cv2
 import numpy as np
@@ -15,7 +14,7 @@ import numpy as np
 from grasprefine.agents import make_refiner, run_refiner
 from grasprefine.evaluation import ObjectClass, ObjectEvaluation, evaluate_object
 from grasprefine.objectives import Objective
-from grasprefine.objects import seed_key
+from grasprefine.objects import object_seed
 from grasprefine.pipeline.config import RefineMode, RunConfig
 from grasprefine.refinement import RefinementSession
 from grasprefine.sim import Engine
@@ -32,9 +31,8 @@ from grasprefine.store import (
 
 def object_rng(config: RunConfig, name: str, purpose: int) -> np.random.Generator:
     """A generator for ``purpose`` on object ``name``, independent of the order objects run in and of the folder
-    its file is named from (:func:`~grasprefine.objects.seed_key`)."""
-    key = zlib.crc32(seed_key(name).encode())
-    return np.random.default_rng(np.random.SeedSequence([config.seed, key, purpose]))
+    its file is named from (:func:`~grasprefine.objects.object_seed`)."""
+    return np.random.default_rng(np.random.SeedSequence([config.seed, object_seed(name), purpose]))
 
 
 def process_object(position: int, name: str, config: RunConfig) -> ObjectRecord:

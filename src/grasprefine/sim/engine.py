@@ -11,7 +11,6 @@ mapping, the seeded N-trial evaluation of grasps and the too-wide check follow, 
 from __future__ import annotations
 
 import dataclasses
-import zlib
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -19,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from grasprefine.objects import Material, ObjectModel, seed_key
+from grasprefine.objects import Material, ObjectModel, object_seed
 from grasprefine.sensing import apply_depth_sensor
 from grasprefine.sim.camera import OverheadImage
 from grasprefine.sim.config import SimConfig
@@ -101,7 +100,7 @@ class Engine(ABC):
         what the labeller is to be given. :meth:`to_world` always uses the exact :attr:`image` depth.
 
         With the sensor off (``paper``) this is the exact depth itself. Otherwise the noise is drawn from a
-        generator seeded by ``seed`` and the object's :func:`~grasprefine.objects.seed_key` (CRC-32), so the
+        generator seeded by ``seed`` and the object's :func:`~grasprefine.objects.object_seed`, so the
         same object, world and seed give the same image in any process, folder and machine.
         """
         sensor = self.config.settings.sensor
@@ -109,7 +108,7 @@ class Engine(ABC):
             return self.image.depth
         sensed: dict[int, np.ndarray] = self.__dict__.setdefault("_sensed", {})
         if seed not in sensed:
-            rng = np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(seed_key(self.name).encode())]))
+            rng = np.random.default_rng(np.random.SeedSequence([seed, object_seed(self.name)]))
             sensed[seed] = apply_depth_sensor(self.image.depth, self.camera, sensor, rng)
         return sensed[seed]
 

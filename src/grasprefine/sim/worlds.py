@@ -133,9 +133,10 @@ REALISTIC = World(
     finger_drive_inertia=0.2,
     # Measured (benchmarks/friction_impratio.py, the 128 labeller candidates of urdfs 0–24, 3 trials each): at
     # impratio 10 a third of the trials (119/384) end lifted_rotated, objects pivoting in the hand under torques
-    # far below their torsional limit (MuJoCo's elliptic cone makes the torsional row (μ / γ)² softer than the
-    # sliding rows, in m⁻²); 30 leaves 37, 100, 300 and 1000 leave 9 and agree within one trial of 384, at 170, 196 and
-    # 219 ms per trial against 170 at 10. 100 is the least tried at which the outcomes stop changing.
+    # far below their torsional limit (MuJoCo's elliptic cone sets the torsional row's regularisation to the
+    # sliding rows' times (μ / γ)², in m⁻²); 30 leaves 37, 100, 300 and 1000 leave 9 and agree within one trial
+    # of 384, at 170, 196 and 219 ms per trial against 170 at 10. 100 is the least tried at which the outcomes
+    # stop changing.
     impratio=100.0,
 )
 
