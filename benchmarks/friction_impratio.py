@@ -22,13 +22,12 @@ from __future__ import annotations
 
 import argparse
 import collections
-import time
 
 import numpy as np
+from candidate_sweep import candidate_sweep
 
-from grasprefine.evaluation import label_simulator_image
-from grasprefine.sim import PhysicsConfig, SimConfig, make_engine
-from grasprefine.types import GraspRefineError, Outcome
+from grasprefine.sim import Engine, PhysicsConfig, SimConfig
+from grasprefine.types import Outcome
 
 WORLD = "realistic"
 
@@ -50,31 +49,20 @@ def main() -> None:
     rotations: dict[tuple, list[float]] = {key: [] for key in settings}
     seconds = dict.fromkeys(settings, 0.0)
     candidates = 0
-    for index in range(args.objects):
-        spec = f"urdfs:{index}"
-        try:
-            reference = make_engine(spec, SimConfig(world=WORLD))
-            if reference.exceeds_gripper:
-                continue
-            rects = [c.rect for c in label_simulator_image(reference).candidates]
-            engines = {key: make_engine(spec, config) for key, config in settings.items()}
-            for (_, _, noslip), engine in engines.items():
-                engine.model.opt.noslip_iterations = noslip  # the trials' model (one thread: the main runner's)
-        except GraspRefineError as error:
-            print(f"{spec}: {error}")
-            continue
-        candidates += len(rects)
-        for key, engine in engines.items():
-            started = time.perf_counter()
-            results = engine.evaluate_many(rects, trials=3, seed=0, workers=1, force=True)
-            seconds[key] += time.perf_counter() - started
+
+    def set_noslip(key: tuple, engine: Engine) -> None:
+        engine.model.opt.noslip_iterations = key[2]  # the trials' model (one thread: the main runner's)
+
+    for swept in candidate_sweep(args.objects, SimConfig(world=WORLD), settings, set_noslip):
+        candidates += len(swept.rects)
+        for key, results in swept.results.items():
+            seconds[key] += swept.seconds[key]
             for result in results:
                 for trial in result.trials:
                     outcomes[key]["sim error" if trial.sim_error else trial.outcome] += 1
                     if trial.outcome in (Outcome.LIFTED_STABLE, Outcome.LIFTED_ROTATED):
                         rotations[key].append(trial.rotation_deg)
-            engine.close()
-        print(f"{spec}: {len(rects)} candidates", flush=True)
+        print(f"{swept.spec}: {len(swept.rects)} candidates", flush=True)
     trials = 3 * candidates
     print(f"\n{WORLD} world: {candidates} candidates of urdfs 0–{args.objects - 1}, 3 seeded trials each ({trials})")
     print(

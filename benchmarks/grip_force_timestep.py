@@ -17,13 +17,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import time
 
-from grasprefine.evaluation import label_simulator_image
+from candidate_sweep import candidate_sweep
+
 from grasprefine.grippers import GRIPPERS
-from grasprefine.sim import PhysicsConfig, SimConfig, make_engine
+from grasprefine.sim import PhysicsConfig, SimConfig
 from grasprefine.sim.worlds import WORLDS
-from grasprefine.types import GraspRefineError
 
 
 def world_with_drive(inertia: float) -> str:
@@ -60,24 +59,12 @@ def main() -> None:
     succeeded = dict.fromkeys(settings, 0)
     seconds = dict.fromkeys(settings, 0.0)
     candidates = 0
-    for index in range(args.objects):
-        spec = f"urdfs:{index}"
-        try:
-            reference = make_engine(spec, SimConfig(gripper=GRIPPERS[args.gripper].config))
-            if reference.exceeds_gripper:
-                continue
-            rects = [c.rect for c in label_simulator_image(reference).candidates]
-            engines = {key: make_engine(spec, config) for key, config in settings.items()}
-        except GraspRefineError as error:
-            print(f"{spec}: {error}")
-            continue
-        candidates += len(rects)
-        for key, engine in engines.items():
-            started = time.perf_counter()
-            results = engine.evaluate_many(rects, trials=3, seed=0, workers=1, force=True)
-            seconds[key] += time.perf_counter() - started
+    reference = SimConfig(gripper=GRIPPERS[args.gripper].config)
+    for swept in candidate_sweep(args.objects, reference, settings):
+        candidates += len(swept.rects)
+        for key, results in swept.results.items():
+            seconds[key] += swept.seconds[key]
             succeeded[key] += sum(r.success for r in results)
-            engine.close()
     print(
         f"{args.gripper} closing at {hand.closing_speed:g} m/s: {candidates} candidates (the default settings' "
         "labeller candidates), 3 trials each"
