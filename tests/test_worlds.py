@@ -9,6 +9,7 @@ import pytest
 
 from grasprefine.pipeline.config import RunConfig, load_config
 from grasprefine.sim import GraspSimulator, GripperConfig, PhysicsConfig, SimConfig
+from grasprefine.sim.config import SceneConfig
 from grasprefine.sim.worlds import DEFAULT_WORLD, WORLDS
 from grasprefine.types import GraspRect
 
@@ -41,6 +42,23 @@ def test_the_friction_stiffness_is_the_worlds_unless_set_and_a_written_value_is_
     assert load_config(path).sim.impratio == 30.0
     with pytest.raises(ValueError, match="impratio must be positive"):
         PhysicsConfig(impratio=0.0)
+
+
+def test_the_drop_pose_is_the_worlds_unless_set():
+    realistic = SimConfig(world="realistic")
+    as_loaded = SimConfig(world="realistic", scene=SceneConfig(drop_pose="as_loaded"))
+    assert SimConfig().drop_pose == "as_loaded" and realistic.drop_pose == "most_stable"
+    # The world's own value written out is the same setting; another one is another simulation.
+    assert SimConfig(world="realistic", scene=SceneConfig(drop_pose="most_stable")).digest == realistic.digest
+    assert as_loaded.digest != realistic.digest
+    # A 6 × 4 × 5 cm box lies on its largest face in the realistic world, and stands as loaded when told to.
+    lying = GraspSimulator("box:0.06x0.04x0.05", realistic)
+    standing = GraspSimulator("box:0.06x0.04x0.05", as_loaded)
+    assert lying.settle.position[2] == pytest.approx(0.02, abs=1e-3)  # body origin at the centre: 4 cm high
+    assert standing.settle.position[2] == pytest.approx(0.025, abs=1e-3)  # 5 cm high
+    assert standing.settle.quaternion[0] == pytest.approx(1.0, abs=1e-6)
+    with pytest.raises(ValueError, match="drop_pose must be one of as_loaded, most_stable"):
+        SceneConfig(drop_pose="upside_down")
 
 
 def test_the_world_is_chosen_in_a_run_config(tmp_path):

@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from grasprefine.grippers.base import GripperConfig
-from grasprefine.sim.worlds import DEFAULT_WORLD, WORLDS, World
+from grasprefine.sim.worlds import DEFAULT_WORLD, DROP_POSES, WORLDS, World
 
 
 @dataclass(frozen=True)
@@ -88,6 +88,9 @@ class SceneConfig:
         settle_min_time: shortest settling time, seconds.
         settle_max_time: the object must come to rest within this time, seconds, or loading fails.
         table_size: half-sizes of the visible table, metres (its collision plane is infinite).
+        drop_pose: how the object is turned before it is dropped, one of
+            :data:`~grasprefine.sim.worlds.DROP_POSES`; None: the world's. An object reconstructed from a capture
+            is dropped ``as_loaded``: it must rest as it was seen.
     """
 
     drop_height: float = 0.005
@@ -95,6 +98,11 @@ class SceneConfig:
     settle_min_time: float = 0.2
     settle_max_time: float = 5.0
     table_size: tuple[float, float] = (0.6, 0.6)
+    drop_pose: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.drop_pose is not None and self.drop_pose not in DROP_POSES:
+            raise ValueError(f"drop_pose must be one of {', '.join(DROP_POSES)} (or unset: the world's)")
 
 
 @dataclass(frozen=True)
@@ -254,11 +262,17 @@ class SimConfig:
         """MuJoCo's frictional-to-normal impedance ratio: ``physics.impratio`` when set, else the world's."""
         return self.settings.impratio if self.physics.impratio is None else self.physics.impratio
 
+    @property
+    def drop_pose(self) -> str:
+        """How the object is turned before it is dropped: ``scene.drop_pose`` when set, else the world's."""
+        return self.settings.drop_pose if self.scene.drop_pose is None else self.scene.drop_pose
+
     def to_dict(self) -> dict:
         """Plain nested dictionary of every setting, ``physics.impratio`` resolved (:attr:`impratio`), so a
         setting left to the world and the same value written out are one setting."""
         data = asdict(self)
         data["physics"]["impratio"] = self.impratio
+        data["scene"]["drop_pose"] = self.drop_pose
         return data
 
     @functools.cached_property
@@ -271,6 +285,8 @@ class SimConfig:
         """
         data = self.to_dict()
         data["camera"].pop("backend")
+        if data["scene"]["drop_pose"] == self.settings.drop_pose:  # the world's: hashed with it, as before the setting
+            data["scene"].pop("drop_pose")
         data["ur5"] = data.pop("mount")  # the setting's name when the recorded digests were made
         if data["gripper"]["model"] == "rg2":  # the only gripper when the recorded digests were made
             data["gripper"].pop("model")

@@ -197,8 +197,9 @@ class _Trial:
         if np.linalg.det(eigenvectors) < 0:
             eigenvectors[:, 0] *= -1
         w, x, y, z = matrix_to_quaternion(eigenvectors)
-        settings = self.config.settings
-        start, (qw, qx, qy, qz) = drop_pose(obj.vertices, props.com, self.config.scene.drop_height, settings.drop_pose)
+        start, (qw, qx, qy, qz) = drop_pose(
+            obj.vertices, props.com, self.config.scene.drop_height, self.config.drop_pose
+        )
         scale = self.perturbation.mass_scale
         self.inertial_frame = (props.com.tolist(), [x, y, z, w])
         body = self.c.createMultiBody(

@@ -179,7 +179,7 @@ def floored_inertia(inertia: np.ndarray, mass: float, min_gyration_radius: float
 def _add_object(spec: mujoco.MjSpec, obj: ObjectModel, config: SimConfig) -> None:
     settings = config.settings
     props = obj.mass_properties()
-    start, quat = drop_pose(obj.vertices, props.com, config.scene.drop_height, settings.drop_pose)
+    start, quat = drop_pose(obj.vertices, props.com, config.scene.drop_height, config.drop_pose)
     body = spec.worldbody.add_body(name="object", pos=start.tolist(), quat=quat.tolist())
     body.add_freejoint(name="object_free")
     body.explicitinertial = True
