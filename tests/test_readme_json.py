@@ -140,9 +140,17 @@ CASES = {
     "export": (["export", "{run}", "--out", "{out}"], None),
     "dataset grasps": (["dataset", "grasps", "--out", "{data}", *GRASPS], None),
     "train": (["train", "--data", "{data}", "--out", "{out}/model", "--epochs", "1"], None),
+    "plan": (
+        [
+            *("plan", "--depth", "{capture}/depth.npy", "--camera", "{capture}/camera.json", "--world", "paper"),
+            *("--budget", "0", "--top", "1", "--out", "{out}/plan"),
+        ],
+        None,
+    ),
 }
 """Case → (the command's arguments, the alternative object it prints, if one): ``{out}`` stands for a folder of
-its own, ``{run}`` for a finished run, ``{data}`` for a small grasp dataset (``dataset grasps`` resumes it)."""
+its own, ``{run}`` for a finished run, ``{data}`` for a small grasp dataset (``dataset grasps`` resumes it),
+``{capture}`` for the cube's rendering written as a capture (``render``'s depth and camera files)."""
 
 
 @pytest.fixture(scope="module")
@@ -154,11 +162,21 @@ def grasp_dataset(tmp_path_factory) -> Path:
     return folder
 
 
+@pytest.fixture(scope="module")
+def cube_capture(tmp_path_factory) -> Path:
+    """The cube's overhead rendering, whose depth.npy and camera.json are a capture ``plan`` reads."""
+    folder = tmp_path_factory.mktemp("capture")
+    result = runner.invoke(app, ["render", CUBE, "--out", str(folder)])
+    assert result.exit_code == 0, result.output
+    return folder
+
+
 @pytest.mark.parametrize("case", CASES)
 def test_json_keys_are_the_documented_ones(case, tmp_path, small_run, request):
     template, alternative = CASES[case]
     data = request.getfixturevalue("grasp_dataset") if "{data}" in template else None
-    args = [arg.format(out=tmp_path, run=small_run, data=data) for arg in template]
+    capture = request.getfixturevalue("cube_capture") if any("{capture}" in arg for arg in template) else None
+    args = [arg.format(out=tmp_path, run=small_run, data=data, capture=capture) for arg in template]
     command = " ".join(args[:2]) if args[0] == "dataset" else args[0]
     documented = readme_keys()
     assert command in documented, f"README.md's key table has no row for `{command}`"

@@ -93,9 +93,10 @@ def _draw_scale_bar(canvas: np.ndarray, length_px: int) -> None:
 
 
 def depth_to_rgb(depth: np.ndarray) -> np.ndarray:
-    """A viewable colour map of a depth image (near: bright), scaled to the depths present."""
+    """A viewable colour map of a depth image (near: bright, missing readings: as the farthest), scaled to the
+    depths present."""
     finite = depth[np.isfinite(depth)]
     near, far = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
-    scaled = (far - depth) / max(far - near, 1e-9)
+    scaled = np.nan_to_num((far - depth) / max(far - near, 1e-9), nan=0.0)
     grey = np.clip(255 * scaled, 0, 255).astype(np.uint8)
     return cv2.cvtColor(cv2.applyColorMap(grey, cv2.COLORMAP_VIRIDIS), cv2.COLOR_BGR2RGB)

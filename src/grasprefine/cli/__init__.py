@@ -1,5 +1,5 @@
-"""Command-line front end: ``grasprefine render | grasp | label | evaluate | refine | run | report | robustness |
-transfer | export | demo | dataset | train``.
+"""Command-line front end: ``grasprefine render | grasp | label | evaluate | refine | plan | run | report |
+robustness | transfer | export | demo | dataset | train``.
 
 Thin by design: it parses options, calls the library and prints. Every flag name has one meaning across
 commands:
@@ -15,9 +15,9 @@ line ``error: …`` on stderr naming the input and the problem, exit status 2. `
 status 1 when the run finished but objects or refinements errored (the final line says how many).
 
 The commands live in one module per group (:mod:`~grasprefine.cli.grasps`, :mod:`~grasprefine.cli.runs`,
-:mod:`~grasprefine.cli.fidelity`, :mod:`~grasprefine.cli.learning`) and are registered here the first time the
-command line needs them; ``grasprefine --version`` needs none, so it loads neither them nor the libraries they
-import (MuJoCo, PyTorch, the pipeline).
+:mod:`~grasprefine.cli.planning`, :mod:`~grasprefine.cli.fidelity`, :mod:`~grasprefine.cli.learning`) and are
+registered here the first time the command line needs them; ``grasprefine --version`` needs none, so it loads
+neither them nor the libraries they import (MuJoCo, PyTorch, the pipeline).
 """
 
 from __future__ import annotations
@@ -84,7 +84,7 @@ def _register_commands() -> None:
     """Register every command on :data:`app` (once), in the order the help lists them."""
     if app.registered_commands:
         return
-    from grasprefine.cli import fidelity, grasps, learning, runs
+    from grasprefine.cli import fidelity, grasps, learning, planning, runs
 
     for function in (
         grasps.render,
@@ -92,6 +92,7 @@ def _register_commands() -> None:
         grasps.label,
         grasps.evaluate,
         grasps.refine,
+        planning.plan,
         runs.run,
         runs.report,
         fidelity.robustness,

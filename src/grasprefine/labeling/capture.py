@@ -56,11 +56,13 @@ class Capture:
         depth_m: (H, W) float32 depth along the optical axis, metres; NaN where the camera gave no reading.
         camera: intrinsics (image-corner origin) and the camera's position in the world, metres.
         pose: 4×4 camera-to-world transform (OpenCV camera axes), metres.
+        source: the depth file it was read from (None: made in memory), named in errors about it.
     """
 
     depth_m: np.ndarray
     camera: CameraModel
     pose: np.ndarray
+    source: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -121,7 +123,7 @@ def load_capture(depth_path: str | Path, camera_path: str | Path) -> Capture:
         float(settings["cy"]) + PIXEL_ORIGINS[origin],
         tuple(float(v) for v in pose[:3, 3]),
     )
-    return Capture(depth, camera, pose)
+    return Capture(depth, camera, pose, depth_path)
 
 
 def camera_frame_grasp(candidate: Candidate, capture: Capture, window_px: int = 5) -> CameraFrameGrasp:
@@ -150,6 +152,45 @@ def capture_candidates(candidates: list[Candidate], capture: Capture) -> list[di
     return [{**c.to_dict(), "camera": camera_frame_grasp(c, capture).to_dict()} for c in candidates]
 
 
+def load_extrinsics(path: str | Path) -> np.ndarray:
+    """The 4×4 camera-to-robot transform (metres, row-major; OpenCV camera axes) from a JSON file holding the
+    matrix itself or an object with the key ``camera_to_base``, as a hand-eye calibration writes it.
+
+    Raises:
+        CaptureError: a missing or unreadable file, or a matrix that is not a 4×4 rigid transform.
+    """
+    path = Path(path).expanduser()
+    if not path.is_file():
+        raise CaptureError(path, "no such extrinsics file")
+    try:
+        content = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise CaptureError(path, f"cannot be read as JSON: {exc}") from exc
+    if isinstance(content, dict):
+        if "camera_to_base" not in content:
+            raise CaptureError(path, "must hold a 4×4 matrix, or an object with the key camera_to_base")
+        content = content["camera_to_base"]
+    return _rigid_transform(path, content, "the camera-to-robot transform")
+
+
+def _rigid_transform(path: Path, content: Any, what: str) -> np.ndarray:
+    """``content`` as a 4×4 rigid transform, or a CaptureError naming ``what``."""
+    try:
+        pose = np.array(content, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise CaptureError(path, f"{what} must be a 4×4 matrix of numbers: {exc}") from exc
+    rotation = pose[:3, :3] if pose.shape == (4, 4) else None
+    if (
+        rotation is None
+        or not np.isfinite(pose).all()
+        or not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-4)
+        or not np.isclose(np.linalg.det(rotation), 1.0, atol=1e-4)
+        or not np.allclose(pose[3], [0, 0, 0, 1])
+    ):
+        raise CaptureError(path, f"{what} must be a 4×4 rigid transform (rotation and translation, row-major)")
+    return pose
+
+
 def _read_camera_file(path: Path) -> dict[str, Any]:
     if not path.is_file():
         raise CaptureError(path, "no such camera file")
@@ -174,18 +215,7 @@ def _read_camera_file(path: Path) -> dict[str, Any]:
 
 def _pose(path: Path, settings: dict[str, Any]) -> np.ndarray:
     if "pose" in settings:
-        try:
-            pose = np.array(settings["pose"], dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise CaptureError(path, f"pose must be a 4×4 matrix of numbers: {exc}") from exc
-        rotation = pose[:3, :3] if pose.shape == (4, 4) else None
-        if (
-            rotation is None
-            or not np.isfinite(pose).all()
-            or not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-4)
-        ):
-            raise CaptureError(path, "pose must be a 4×4 rigid transform (rotation and translation, row-major)")
-        return pose
+        return _rigid_transform(path, settings["pose"], "pose")
     if "height_m" in settings:
         # Looking straight down: camera X = world +x, camera Y (image rows) = world -y, camera Z = world -z.
         return np.array([[1, 0, 0, 0], [0, -1, 0, 0], [0, 0, -1, float(settings["height_m"])], [0, 0, 0, 1]], float)

@@ -1,0 +1,128 @@
+"""``plan``: ranked, refined grasps from one overhead capture, with no model of the object."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from grasprefine.agents import REFINERS
+from grasprefine.cli.common import (
+    DEFAULTS,
+    GripForceOpt,
+    GripperOpt,
+    JsonOpt,
+    choices,
+    command,
+    emit,
+    fail,
+    names_of,
+    sim_config,
+)
+from grasprefine.labeling.capture import Capture
+from grasprefine.planning import METHODS, Plan, PlanConfig
+from grasprefine.sim.worlds import WORLDS
+
+PLAN_WORLD = "realistic"
+"""The world ``plan`` judges grasps in unless told: the one with a sensor, sourced materials and a carry."""
+
+
+@command
+def plan(
+    depth: Annotated[Path, typer.Option(help="Depth image: 16-bit PNG in millimetres or .npy in metres.")],
+    camera: Annotated[
+        Path, typer.Option(help="Camera file (JSON: fx, fy, cx, cy and height_m or a 4×4 camera-to-world pose).")
+    ],
+    rgb: Annotated[Path | None, typer.Option(help="Colour image of the same view, drawn under the overlay.")] = None,
+    extrinsics: Annotated[
+        Path | None,
+        typer.Option(help="4×4 camera-to-robot transform (JSON, metres): grasps also in the robot's frame."),
+    ] = None,
+    method: Annotated[str, typer.Option(help=f"How grasps are judged: {choices(METHODS)}")] = "reconstruct",
+    refiner: Annotated[
+        str, typer.Option(help=f"Refiner of the best candidate when it is not a robust success: {names_of(REFINERS)}.")
+    ] = PlanConfig.refiner,
+    budget: Annotated[
+        int, typer.Option(min=0, help="Uncertainty samples the refiner may simulate.")
+    ] = PlanConfig.budget,
+    top: Annotated[int, typer.Option(min=1, help="Grasps to return, best first.")] = PlanConfig.top,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the uncertainty samples and the refiner.")] = 0,
+    world: Annotated[
+        str, typer.Option(help=f"World the grasps are judged in: {names_of(WORLDS)} (default {PLAN_WORLD}).")
+    ] = PLAN_WORLD,
+    gripper: GripperOpt = DEFAULTS.sim.gripper.model,
+    grip_force: GripForceOpt = None,
+    out: Annotated[Path | None, typer.Option(help="Folder for overlay.png and plan.json.")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """From one overhead depth capture (and no model of the object) to ranked grasps: the rectangle in the
+    capture's pixels, the pose in the camera frame (and the robot's with --extrinsics), and each grasp's
+    estimated robust success with what it came from."""
+    from grasprefine.labeling.capture import load_capture, load_extrinsics
+    from grasprefine.planning import plan_capture
+
+    if method not in METHODS:
+        fail(f"--method {method!r}: choose one of {names_of(METHODS)}")
+    if refiner not in REFINERS:
+        fail(f"--refiner {refiner!r}: choose one of {names_of(REFINERS)}")
+    capture = load_capture(depth, camera)
+    transform = None if extrinsics is None else load_extrinsics(extrinsics)
+    config = PlanConfig(method=method, refiner=refiner, budget=budget, top=top, seed=seed)
+    simulation = sim_config("auto", world, gripper=gripper, grip_force=grip_force)
+    progress = None if as_json else (lambda stage: typer.echo(f"… {stage}", err=True))
+    result = plan_capture(capture, config, simulation, transform, progress=progress)
+    payload = result.to_dict() | {"depth": str(depth)}
+    folder = out or Path("runs") / "plan" / depth.stem
+    payload["overlay"] = str(_write_overlay(result, capture, rgb, simulation.gripper.pad_size[1], folder))
+    (folder / "plan.json").write_text(json.dumps(payload, indent=2) + "\n")
+
+    def lines() -> list[str]:
+        figures = result.reconstruction
+        text = [
+            f"{depth}: {len(result.grasps)} grasps ({result.world} world, robust objective, method {result.method}; "
+            f"{result.candidates} candidates on the reconstruction, {result.seconds['total']:.1f} s)",
+            f"  reconstruction: {figures['height_m'] * 1000:.0f} mm high, {figures['footprint_cm2']:.0f} cm² "
+            f"footprint, {figures['mass_kg'] * 1000:.0f} g assumed; it cannot know: " + "; ".join(result.assumptions),
+        ]
+        for rank, grasp in enumerate(result.grasps):
+            x, y, theta, w = grasp.rect.as_tuple()
+            low, high = grasp.estimate.ci
+            centre = ", ".join(f"{v:+.4f}" for v in grasp.camera.centre_m)
+            line = (
+                f"  {rank}: p {grasp.estimate.p:.2f} [{low:.2f}, {high:.2f}] of {grasp.estimate.samples} samples  "
+                f"x {x:6.1f}  y {y:6.1f}  θ {theta:+6.1f}°  w {w:5.1f} px  camera ({centre}) m, "
+                f"opening {grasp.camera.opening_m * 1000:.1f} mm  ({grasp.source})"
+            )
+            if grasp.robot is not None:
+                line += "  robot (" + ", ".join(f"{v:+.4f}" for v in grasp.robot.centre_m) + ") m"
+            text.append(line)
+        return [*text, f"overlay: {payload['overlay']}", f"plan: {folder / 'plan.json'}"]
+
+    emit(as_json, payload, lines)
+
+
+def _write_overlay(result: Plan, capture: Capture, rgb: Path | None, pad_m: float, folder: Path) -> Path:
+    """The planned grasps (best first, numbered) drawn on the capture's colour image or its depth, around the
+    object, with a 1 cm scale bar at the object's depth."""
+    import cv2
+    import numpy as np
+
+    from grasprefine.geometry import metres_to_pixels
+    from grasprefine.outputs import write_png
+    from grasprefine.viz import depth_to_rgb, object_view
+
+    picture = depth_to_rgb(capture.depth_m)
+    if rgb is not None:
+        image = cv2.imread(str(rgb), cv2.IMREAD_COLOR)
+        if image is None or image.shape[:2] != capture.depth_m.shape:
+            fail(f"{rgb}: must be a colour image of the depth image's size {capture.depth_m.shape[::-1]}")
+        picture = cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+    depth = float(np.median([g.camera.centre_m[2] for g in result.grasps]))
+    centimetre = metres_to_pixels(capture.camera, 0.01, depth)
+    jaw = metres_to_pixels(capture.camera, pad_m, depth)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "overlay.png"
+    write_png(path, object_view(picture, [g.rect for g in result.grasps], jaw, centimetre_px=centimetre))
+    return path

@@ -1,0 +1,18 @@
+"""Planning grasps from a camera capture alone: a 2.5D model of the object, judged in simulation."""
+
+from grasprefine.planning.plan import METHODS, GraspPose, Plan, PlanConfig, PlanError, PlannedGrasp, plan_capture
+from grasprefine.planning.reconstruct import ASSUMPTIONS, Reconstruction, ReconstructionConfig, reconstruct
+
+__all__ = [
+    "ASSUMPTIONS",
+    "METHODS",
+    "GraspPose",
+    "Plan",
+    "PlanConfig",
+    "PlanError",
+    "PlannedGrasp",
+    "Reconstruction",
+    "ReconstructionConfig",
+    "plan_capture",
+    "reconstruct",
+]

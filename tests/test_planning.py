@@ -1,0 +1,161 @@
+"""Planning from a capture alone: the 2.5D reconstruction against known solids, the frames a planned grasp is
+handed back in, and ``grasprefine plan`` end to end on a rendered capture (and its bad inputs)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from grasprefine.cli import app
+from grasprefine.geometry import world_to_pixel
+from grasprefine.labeling.capture import Capture, CaptureError, load_extrinsics
+from grasprefine.planning import ReconstructionConfig, reconstruct
+from grasprefine.planning.plan import GraspPose, capture_rect
+from grasprefine.sensing import DepthSensorConfig, apply_depth_sensor
+from grasprefine.sim import GraspSimulator
+
+LOOKING_DOWN = np.array([[1, 0, 0, 0], [0, -1, 0, 0], [0, 0, -1, 0.7], [0, 0, 0, 1]], dtype=float)
+"""Camera-to-world pose of the overhead camera 0.7 m above the table (OpenCV axes)."""
+
+
+def overhead_capture(sim: GraspSimulator, depth: np.ndarray | None = None) -> Capture:
+    return Capture(sim.image.depth if depth is None else depth, sim.camera, LOOKING_DOWN)
+
+
+def in_world(reconstruction, points: np.ndarray) -> np.ndarray:
+    """Table-frame points of a reconstruction in the world, through the capture's camera pose."""
+    camera = points @ reconstruction.camera_from_table[:3, :3].T + reconstruction.camera_from_table[:3, 3]
+    return camera @ LOOKING_DOWN[:3, :3].T + LOOKING_DOWN[:3, 3]
+
+
+@pytest.mark.parametrize(
+    ("spec", "footprint", "height"),
+    [("box:0.06x0.04x0.03", (0.06, 0.04), 0.03), ("cylinder:0.025x0.05", (0.05, 0.05), 0.05)],
+)
+def test_reconstruction_of_exact_depth_is_the_solid_where_it_stands(spec, footprint, height):
+    sim = GraspSimulator(spec)
+    cell = ReconstructionConfig().cell_m
+    rec = reconstruct(overhead_capture(sim))
+    assert rec.mesh.is_watertight
+    low, high = in_world(rec, rec.mesh.bounds)[0], in_world(rec, rec.mesh.bounds)[1]
+    world_low, world_high = np.minimum(low, high), np.maximum(low, high)
+    # Where it stands: the footprint's corners within one cell of the settled solid's, its base on the table.
+    rest = np.asarray(sim.settle.position)
+    expected_low = [rest[0] - footprint[0] / 2, rest[1] - footprint[1] / 2]
+    expected_high = [rest[0] + footprint[0] / 2, rest[1] + footprint[1] / 2]
+    assert np.allclose(world_low[:2], expected_low, atol=cell)
+    assert np.allclose(world_high[:2], expected_high, atol=cell)
+    assert world_low[2] == pytest.approx(0.0, abs=1e-6)
+    assert rec.height_m == pytest.approx(height, abs=ReconstructionConfig().layer_m)
+    # The volume of the solid within the footprint's one-cell rim (a cylinder's is filled to its hull).
+    true_volume = sim.object.volume()
+    rim = 2 * (footprint[0] + footprint[1]) * cell / 2 * height
+    assert abs(rec.mesh.volume - true_volume) < rim + 0.03 * true_volume
+
+
+def test_reconstruction_of_noisy_depth_stays_within_the_sensors_error():
+    sim = GraspSimulator("box:0.06x0.04x0.03")
+    sensed = apply_depth_sensor(sim.image.depth, sim.camera, DepthSensorConfig.realistic(), np.random.default_rng(0))
+    rec = reconstruct(overhead_capture(sim, sensed))
+    assert rec.mesh.is_watertight
+    assert rec.height_m == pytest.approx(0.03, abs=0.003)
+    assert rec.mesh.volume == pytest.approx(0.06 * 0.04 * 0.03, rel=0.25)
+
+
+def test_a_capture_of_the_bare_table_has_no_object(tmp_path):
+    sim = GraspSimulator("box:0.06x0.04x0.03")
+    table = Capture(np.full_like(sim.image.depth, 0.7), sim.camera, LOOKING_DOWN, tmp_path / "depth.npy")
+    with pytest.raises(CaptureError, match=r"depth\.npy: no object stands above the table"):
+        reconstruct(table)
+
+
+def test_a_planned_grasp_is_drawn_where_the_camera_sees_it():
+    sim = GraspSimulator("box:0.06x0.04x0.03")
+    capture = overhead_capture(sim)
+    centre = np.array([0.01, -0.02, 0.02])  # world, metres
+    yaw = math.radians(30.0)
+    # The grasp in the camera frame: the world point and closing axis through the inverse of the camera pose.
+    world_from_camera = LOOKING_DOWN
+    camera_from_world = np.linalg.inv(world_from_camera)
+    pose = GraspPose(tuple(centre), (0.0, 0.0, -1.0), (math.cos(yaw), math.sin(yaw), 0.0), 0.05)
+    in_camera = pose.transformed(camera_from_world)
+    assert in_camera.approach == pytest.approx((0.0, 0.0, 1.0))  # down the table is along the optical axis
+    rect = capture_rect(in_camera, capture)
+    u, v, depth = world_to_pixel(sim.camera, centre)
+    assert (rect.x, rect.y) == pytest.approx((u, v), abs=1e-9)
+    assert rect.theta == pytest.approx(30.0)  # counter-clockwise on screen is counter-clockwise in the world
+    assert rect.w == pytest.approx(0.05 * sim.camera.fx / depth)
+    assert in_camera.transformed(world_from_camera).centre_m == pytest.approx(tuple(centre))
+
+
+def test_extrinsics_files(tmp_path):
+    transform = [[0, -1, 0, 0.5], [-1, 0, 0, 0.0], [0, 0, -1, 0.7], [0, 0, 0, 1]]
+    (tmp_path / "bare.json").write_text(json.dumps(transform))
+    (tmp_path / "keyed.json").write_text(json.dumps({"camera_to_base": transform}))
+    for name in ("bare.json", "keyed.json"):
+        assert np.array_equal(load_extrinsics(tmp_path / name), np.array(transform, dtype=float))
+    scaled = [[2, 0, 0, 0], [0, 2, 0, 0], [0, 0, 2, 0], [0, 0, 0, 1]]
+    (tmp_path / "scaled.json").write_text(json.dumps(scaled))
+    with pytest.raises(CaptureError, match=r"scaled\.json: the camera-to-robot transform must be a 4×4 rigid"):
+        load_extrinsics(tmp_path / "scaled.json")
+    (tmp_path / "other.json").write_text(json.dumps({"pose": transform}))
+    with pytest.raises(CaptureError, match="camera_to_base"):
+        load_extrinsics(tmp_path / "other.json")
+
+
+@pytest.fixture(scope="module")
+def box_capture(tmp_path_factory):
+    """A rendered box written as a user's capture: depth (.npy, metres), camera file, extrinsics."""
+    sim = GraspSimulator("box:0.06x0.04x0.03")
+    folder = tmp_path_factory.mktemp("plan")
+    np.save(folder / "depth.npy", sim.image.depth)
+    camera = sim.camera
+    settings = {"fx": camera.fx, "fy": camera.fy, "cx": camera.cx, "cy": camera.cy, "pixel_origin": "corner"}
+    (folder / "camera.json").write_text(json.dumps(settings | {"height_m": 0.7}))
+    (folder / "base.json").write_text(json.dumps(LOOKING_DOWN.tolist()))  # the robot's base at the world origin
+    return sim, folder
+
+
+def test_plan_returns_grasps_that_hold_the_true_object(box_capture):
+    sim, folder = box_capture
+    args = ["plan", "--depth", str(folder / "depth.npy"), "--camera", str(folder / "camera.json")]
+    args += ["--extrinsics", str(folder / "base.json"), "--world", "paper", "--top", "2", "--out", str(folder / "out")]
+    result = CliRunner().invoke(app, [*args, "--json"])
+    assert result.exit_code == 0, result.output
+    plan = json.loads(result.stdout)
+    assert plan["world"] == "paper" and plan["method"] == "reconstruct"
+    assert 1 <= len(plan["grasps"]) <= 2
+    assert (folder / "out" / "overlay.png").is_file()
+    assert json.loads((folder / "out" / "plan.json").read_text())["grasps"] == plan["grasps"]
+    best = plan["grasps"][0]
+    assert best["p"] >= 0.9 and best["ci"][0] <= best["p"] <= best["ci"][1]
+    # The robot frame is the world here: the grasp sits on the box (30 mm high, settled at the origin).
+    x, y, z = best["robot"]["centre_m"]
+    assert abs(x) < 0.03 + 0.002 and abs(y) < 0.02 + 0.002 and 0.0 < z < 0.03
+    # Executed on the true box from its rectangle in the capture, the best grasp holds.
+    from grasprefine.types import GraspRect
+
+    held = sim.evaluate(GraspRect(*best["rect"]), trials=3, seed=99)
+    assert held.success
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "message"),
+    [
+        ("--method", "magic", "--method 'magic': choose one of reconstruct"),
+        ("--extrinsics", "{folder}/missing.json", "{folder}/missing.json: no such extrinsics file"),
+        ("--depth", "{folder}/table.npy", "{folder}/table.npy: no object stands above the table plane"),
+    ],
+)
+def test_plan_bad_input_is_one_line_and_status_2(box_capture, option, value, message):
+    sim, folder = box_capture
+    np.save(folder / "table.npy", np.full_like(sim.image.depth, 0.7))
+    options = {"--depth": str(folder / "depth.npy"), "--camera": str(folder / "camera.json")}
+    options[option] = value.format(folder=folder)
+    result = CliRunner().invoke(app, ["plan", *(item for pair in options.items() for item in pair)])
+    assert result.exit_code == 2
+    assert result.output.strip().splitlines()[-1] == f"error: {message.format(folder=folder)}"
