@@ -159,3 +159,17 @@ def test_plan_bad_input_is_one_line_and_status_2(box_capture, option, value, mes
     result = CliRunner().invoke(app, ["plan", *(item for pair in options.items() for item in pair)])
     assert result.exit_code == 2
     assert result.output.strip().splitlines()[-1] == f"error: {message.format(folder=folder)}"
+
+
+def test_a_mass_and_friction_the_user_gives_are_the_objects_and_no_longer_assumed(tmp_path):
+    from grasprefine.objects import load_object
+    from grasprefine.planning.plan import PlanConfig, write_object
+
+    rec = reconstruct(overhead_capture(GraspSimulator("box:0.06x0.04x0.03")))
+    assumed = load_object(str(write_object(rec, PlanConfig(), tmp_path)))
+    given = load_object(str(write_object(rec, PlanConfig(mass_kg=0.25, friction=0.8), tmp_path)))
+    assert given.mass_kg == 0.25 and given.material.friction == 0.8
+    assert "materials.toml" in given.material.mass_source
+    assert assumed.mass_kg == pytest.approx(500 * rec.mesh.volume, rel=0.05)  # the paper world's 500 kg/m³
+    with pytest.raises(ValueError, match="mass_kg must be a positive number"):
+        PlanConfig(mass_kg=0.0)

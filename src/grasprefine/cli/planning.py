@@ -49,6 +49,13 @@ def plan(
     ] = PlanConfig.budget,
     top: Annotated[int, typer.Option(min=1, help="Grasps to return, best first.")] = PlanConfig.top,
     seed: Annotated[int, typer.Option(min=0, help="Seed of the uncertainty samples and the refiner.")] = 0,
+    mass_kg: Annotated[
+        float | None,
+        typer.Option(help="The object's mass if known (weighed), kg; default: the world's density × the volume."),
+    ] = None,
+    friction: Annotated[
+        float | None, typer.Option(help="The object's sliding friction if known; default: the world's material.")
+    ] = None,
     world: Annotated[
         str, typer.Option(help=f"World the grasps are judged in: {names_of(WORLDS)} (default {PLAN_WORLD}).")
     ] = PLAN_WORLD,
@@ -69,7 +76,9 @@ def plan(
         fail(f"--refiner {refiner!r}: choose one of {names_of(REFINERS)}")
     capture = load_capture(depth, camera)
     transform = None if extrinsics is None else load_extrinsics(extrinsics)
-    config = PlanConfig(method=method, refiner=refiner, budget=budget, top=top, seed=seed)
+    config = PlanConfig(
+        method=method, refiner=refiner, budget=budget, top=top, seed=seed, mass_kg=mass_kg, friction=friction
+    )
     simulation = sim_config("auto", world, gripper=gripper, grip_force=grip_force)
     progress = None if as_json else (lambda stage: typer.echo(f"… {stage}", err=True))
     result = plan_capture(capture, config, simulation, transform, progress=progress)
@@ -81,10 +90,13 @@ def plan(
     def lines() -> list[str]:
         figures = result.reconstruction
         text = [
-            f"{depth}: {len(result.grasps)} grasps ({result.world} world, robust objective, method {result.method}; "
+            f"{depth}: {len(result.grasps)} grasp{'s' * (len(result.grasps) != 1)} ({result.world} world, "
+            f"robust objective, method {result.method}; "
             f"{result.candidates} candidates on the reconstruction, {result.seconds['total']:.1f} s)",
             f"  reconstruction: {figures['height_m'] * 1000:.0f} mm high, {figures['footprint_cm2']:.0f} cm² "
-            f"footprint, {figures['mass_kg'] * 1000:.0f} g assumed; it cannot know: " + "; ".join(result.assumptions),
+            f"footprint, {figures['mass_kg'] * 1000:.0f} g and friction {figures['friction']:.2f} "
+            f"({'given: ' + ', '.join(figures['given']) if figures['given'] else 'assumed'}); "
+            "it cannot know: " + "; ".join(result.assumptions),
         ]
         for rank, grasp in enumerate(result.grasps):
             x, y, theta, w = grasp.rect.as_tuple()

@@ -2,8 +2,9 @@
 
 ``reconstruct`` (the one method so far): the capture becomes a 2.5D solid (:mod:`.reconstruct`); that solid is
 dropped, as it was seen, into the chosen world; the labeller's candidates on its overhead image are judged by the
-robust objective (each a sequential estimate over the uncertainty model's samples); when none is a robust
-success the best one is refined (CEM by default) and verified on fresh samples. Every grasp is then mapped back
+robust objective in the labeller's order (each a sequential estimate over the uncertainty model's samples) until
+``top`` of them are robust successes; when none is, the best one is refined (CEM by default) and verified on
+fresh samples. Every grasp is then mapped back
 into the capture: its rectangle in the capture's pixels, its pose in the camera frame, and in the robot's frame
 when the camera-to-robot transform is given.
 """
@@ -21,17 +22,18 @@ from typing import Any
 import numpy as np
 
 from grasprefine.agents import make_refiner, run_refiner
-from grasprefine.evaluation import ObjectClass, evaluate_object
+from grasprefine.evaluation import label_simulator_image
 from grasprefine.labeling.capture import Capture
 from grasprefine.labeling.config import LabelerConfig
 from grasprefine.objectives import make_objective
-from grasprefine.objectives.robust import RobustConfig, RobustEstimate
+from grasprefine.objectives.robust import RobustConfig, RobustEstimate, estimate_robust
 from grasprefine.objects import ObjectConfig
 from grasprefine.objects.meshfile import DecompositionConfig, default_cache_dir
 from grasprefine.planning.reconstruct import ASSUMPTIONS, Reconstruction, ReconstructionConfig, reconstruct
 from grasprefine.refinement import RefinementSession
 from grasprefine.sim import SimConfig
 from grasprefine.sim.engine import Engine
+from grasprefine.sim.engines import make_engine
 from grasprefine.types import GraspRect, GraspRefineError, WorldGrasp
 
 METHODS = {
@@ -39,10 +41,10 @@ METHODS = {
 }
 """The ways ``plan`` judges a grasp, with what each means."""
 
-RECONSTRUCTION_DECOMPOSITION = DecompositionConfig(resolution=1000, mcts_iterations=20)
-"""CoACD settings for a reconstructed solid: a quarter of the default's search, which on a 2.5D solid gives the
-same tightness (convex hulls 4 % above the solid's volume on urdfs:3's reconstruction, against 4.3 % at the
-defaults) in 5 s instead of 18 s."""
+RECONSTRUCTION_DECOMPOSITION = DecompositionConfig(max_convex_hull=8, resolution=1000, mcts_iterations=20)
+"""CoACD settings for a reconstructed solid: a fifth of the default's search and at most 8 pieces. On urdfs:3's
+reconstruction, side by side: the defaults give 8 pieces whose hulls exceed the solid's volume by 4.3 % in 23 s,
+these 8 pieces 5.3 % in 9 s (2 busy cores); every piece costs collision time in each of the hundreds of trials."""
 
 
 class PlanError(GraspRefineError):
@@ -56,8 +58,12 @@ class PlanConfig:
     Attributes:
         method: a name of :data:`METHODS`.
         refiner: the refiner that improves the best candidate when it is not a robust success.
-        budget: uncertainty samples the refiner's search may simulate.
-        top: grasps returned, best first.
+        budget: uncertainty samples the refiner's search may simulate (the objective's centre phase and the
+            fresh verification come on top).
+        mass_kg: the object's mass when the user knows it (weighed), kilograms; None: the world's default
+            density times the reconstruction's volume (which the filled hidden side overestimates).
+        friction: the object's sliding friction when known; None: the world's default material's.
+        top: grasps returned, best first; candidates are judged until this many are robust successes.
         seed: seed of the sensor noise, the uncertainty samples and the refiner.
         workers: threads for the simulated samples (None: one per core).
         robust: the robust objective's settings (target p, samples, verification).
@@ -67,10 +73,12 @@ class PlanConfig:
 
     method: str = "reconstruct"
     refiner: str = "cem"
-    budget: int = 1000
-    top: int = 5
+    budget: int = 300
+    top: int = 3
     seed: int = 0
     workers: int | None = None
+    mass_kg: float | None = None
+    friction: float | None = None
     robust: RobustConfig = field(default_factory=RobustConfig)
     reconstruction: ReconstructionConfig = field(default_factory=ReconstructionConfig)
     decomposition: DecompositionConfig = RECONSTRUCTION_DECOMPOSITION
@@ -80,6 +88,10 @@ class PlanConfig:
             raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
         if self.top < 1:
             raise ValueError(f"top must be at least 1, got {self.top}")
+        for name in ("mass_kg", "friction"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value}")
 
 
 @dataclass(frozen=True)
@@ -163,7 +175,8 @@ class Plan:
         grasps: best first (robust successes first, then by estimated p).
         candidates: labeller candidates found on the reconstruction's image.
         reconstruction: the solid's figures: ``height_m``, ``footprint_cm2``, ``volume_cm3``, ``mass_kg``,
-            ``pieces``, ``mesh`` (its file).
+            ``friction``, ``given`` (which of those two the user gave; the others are assumed), ``pieces``,
+            ``mesh`` (its file).
         assumptions: what the reconstruction cannot know.
         seconds: wall time per stage.
     """
@@ -173,7 +186,7 @@ class Plan:
     grasps: tuple[PlannedGrasp, ...]
     candidates: int
     reconstruction: dict[str, Any]
-    assumptions: tuple[str, ...] = ASSUMPTIONS
+    assumptions: tuple[str, ...] = tuple(ASSUMPTIONS.values())
     seconds: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
@@ -233,10 +246,18 @@ def capture_rect(pose: GraspPose, capture: Capture) -> GraspRect:
     return GraspRect(float(u), float(v), theta, float(math.hypot(du, dv)))
 
 
-def mesh_path(reconstruction: Reconstruction, cache_dir: Path | None = None) -> Path:
-    """Where the solid is written: named by its height map, so a repeated capture reuses its decomposition."""
-    digest = hashlib.sha256(np.round(reconstruction.heights, 5).tobytes()).hexdigest()[:16]
-    return (cache_dir or default_cache_dir()) / "captures" / f"{digest}.obj"
+def write_object(reconstruction: Reconstruction, config: PlanConfig, cache_dir: Path | None = None) -> Path:
+    """The solid as a mesh file, with a material table beside it for what the user knows (``mass_kg``,
+    ``friction``), in a folder named by the height map and that material, so that a repeated capture reuses its
+    decomposition; returns the mesh's path, an object specification every command accepts."""
+    known = {k: v for k, v in (("mass_kg", config.mass_kg), ("friction", config.friction)) if v is not None}
+    key = np.round(reconstruction.heights, 5).tobytes() + repr(sorted(known.items())).encode()
+    folder = (cache_dir or default_cache_dir()) / "captures" / hashlib.sha256(key).hexdigest()[:16]
+    path = reconstruction.write(folder / "object.obj")
+    if known:
+        lines = "".join(f"{name} = {value!r}\n" for name, value in known.items())
+        (folder / "materials.toml").write_text('["object.obj"]  # given to grasprefine plan\n' + lines)
+    return path
 
 
 def plan_capture(
@@ -261,7 +282,7 @@ def plan_capture(
     started = time.perf_counter()
     say("reconstructing the object from the capture")
     rec = reconstruct(capture, labeler, config.reconstruction)
-    path = rec.write(mesh_path(rec, cache_dir))
+    path = write_object(rec, config, cache_dir)
     seconds["reconstruct"] = time.perf_counter() - started
     base = sim_config or SimConfig(world="realistic")
     sim_config = replace(base, scene=replace(base.scene, drop_pose="as_loaded"))  # it must rest as it was seen
@@ -269,26 +290,39 @@ def plan_capture(
         materials=sim_config.settings.materials, decomposition=config.decomposition, cache_dir=cache_dir
     )
     objective = make_objective("robust", config.robust)
-    say("judging the candidates on the reconstruction")
-    evaluation, sim, _ = evaluate_object(
-        str(path), seed=config.seed, workers=config.workers, sim_config=sim_config, labeler_config=labeler,
-        object_config=objects, objective=objective,
-    )  # fmt: skip
-    seconds |= evaluation.seconds
-    if sim is None or evaluation.object_class not in (ObjectClass.GRASPABLE, ObjectClass.UNGRASPABLE_GEOMETRY):
-        raise PlanError(f"no grasp to plan: {evaluation.reason or evaluation.object_class}")
-    judged = list(zip(evaluation.judgements, range(len(evaluation.judgements)), strict=True))
-    judged.sort(key=lambda pair: (pair[0].success, pair[0].p, pair[0].score), reverse=True)
-    found: list[tuple[RobustEstimate, str]] = [(estimate, f"candidate {index}") for estimate, index in judged]
-    best, best_index = judged[0]
+    began = time.perf_counter()
+    try:
+        sim = make_engine(str(path), sim_config, objects)
+    except GraspRefineError as error:
+        raise PlanError(f"the reconstruction cannot be simulated: {error}") from error
+    if sim.exceeds_gripper:
+        raise PlanError(
+            f"the object is {sim.min_width_m * 1000:.0f} mm wide in every direction, wider than the gripper's "
+            f"{sim_config.gripper.max_opening * 1000:.0f} mm"
+        )
+    labels = label_simulator_image(sim, labeler, seed=config.seed)
+    seconds["setup"] = time.perf_counter() - began
+    if not labels.candidates:
+        raise PlanError(f"the labeller finds no candidate on the reconstruction ({labels.reason})")
+    say(f"judging up to {len(labels.candidates)} candidates on the reconstruction")
+    began = time.perf_counter()
+    found: list[tuple[RobustEstimate, str]] = []
+    for index, candidate in enumerate(labels.candidates):  # the labeller's order, until enough succeed
+        estimate = estimate_robust(sim, candidate.rect, config.robust, config.seed, workers=config.workers)
+        found.append((estimate, f"candidate {index}"))
+        if sum(e.success for e, _ in found) >= config.top:
+            break
+    seconds["robust"] = time.perf_counter() - began
+    found.sort(key=lambda pair: (pair[0].success, pair[0].p, pair[0].score), reverse=True)
+    best, best_source = found[0]
     if not best.success and config.budget > 0:
-        say(f"refining candidate {best_index} with {config.refiner} ({config.budget} samples at most)")
+        say(f"refining {best_source} with {config.refiner} ({config.budget} samples at most)")
         began = time.perf_counter()
         session = RefinementSession(sim, best.rect, objective, seed=config.seed, budget=config.budget)
         result = run_refiner(make_refiner(config.refiner), session, seed=config.seed)
         seconds["refine"] = time.perf_counter() - began
         if result.verification is not None:
-            found.insert(0, (result.verification, f"refined by {config.refiner} from candidate {best_index}"))
+            found.insert(0, (result.verification, f"refined by {config.refiner} from {best_source}"))
             found.sort(key=lambda pair: (pair[0].success, pair[0].p), reverse=True)
     grasps = []
     for estimate, source in found[: config.top]:
@@ -301,7 +335,10 @@ def plan_capture(
         "footprint_cm2": round(rec.footprint_m2 * 1e4, 2),
         "volume_cm3": round(float(rec.mesh.volume) * 1e6, 2),
         "mass_kg": round(sim.object.mass_kg, 4),
+        "friction": round(sim.object_material.friction, 3),
+        "given": sorted(k for k in ("mass_kg", "friction") if getattr(config, k) is not None),
         "pieces": len(sim.object.pieces),
         "mesh": str(path),
     }
-    return Plan(config.method, sim_config.world, tuple(grasps), len(evaluation.candidates), figures, seconds=seconds)
+    assumed = tuple(text for name, text in ASSUMPTIONS.items() if getattr(config, name, None) is None)
+    return Plan(config.method, sim_config.world, tuple(grasps), len(labels.candidates), figures, assumed, seconds)

@@ -8,7 +8,7 @@ that MuJoCo can collide after CoACD's decomposition.
 
 What such a model cannot know (said in every plan's output, :data:`ASSUMPTIONS`): the side the camera does not
 see (undercuts, handles, hollows are filled down to the table), the mass (the world's default density times
-that filled volume) and the friction (the world's default material).
+that filled volume) and the friction (the world's default material), the last two unless the user gives them.
 """
 
 from __future__ import annotations
@@ -24,12 +24,12 @@ from grasprefine.labeling.capture import Capture, CaptureError
 from grasprefine.labeling.config import LabelerConfig
 from grasprefine.labeling.segment import Segmentation, camera_points, segment_object
 
-ASSUMPTIONS = (
-    "the hidden side is filled straight down to the table (no undercuts, handles or hollows)",
-    "mass = the world's default density × that filled volume",
-    "friction = the world's default material",
-)
-"""What a reconstruction assumes where one overhead view cannot tell."""
+ASSUMPTIONS = {
+    "hidden_side": "the hidden side is filled straight down to the table (no undercuts, handles or hollows)",
+    "mass_kg": "mass = the world's default density × that filled volume",
+    "friction": "friction = the world's default material",
+}
+"""What a reconstruction assumes where one overhead view cannot tell, by what a user may give instead."""
 
 
 @dataclass(frozen=True)
