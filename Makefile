@@ -58,7 +58,7 @@ $(LOCK_VENV)/bin/pip-compile:
 lock: $(LOCK_VENV)/bin/pip-compile
 	$(LOCK_VENV)/bin/pip-compile $(LOCK_FLAGS) $(UPGRADE) --extra test -c requirements/holds.txt \
 		-o requirements-test.txt pyproject.toml
-	$(LOCK_VENV)/bin/pip-compile $(LOCK_FLAGS) -c requirements-test.txt -o requirements.txt pyproject.toml
+	$(LOCK_VENV)/bin/pip-compile $(LOCK_FLAGS) --extra serve -c requirements-test.txt -o requirements.txt pyproject.toml
 	@echo "lock written; now follow 'When the lock changes' in requirements/README.md"
 
 # Move every pin to the newest release that pyproject.toml's ranges and requirements/holds.txt allow.
