@@ -1,5 +1,5 @@
-"""Command-line front end: ``grasprefine render | grasp | label | evaluate | refine | plan | run | report |
-robustness | transfer | export | demo | dataset | train``.
+"""Command-line front end: ``grasprefine render | grasp | label | evaluate | refine | plan | serve | run |
+report | robustness | transfer | export | demo | dataset | train``.
 
 Thin by design: it parses options, calls the library and prints. Every flag name has one meaning across
 commands:
@@ -93,6 +93,7 @@ def _register_commands() -> None:
         grasps.evaluate,
         grasps.refine,
         planning.plan,
+        planning.serve,
         runs.run,
         runs.report,
         fidelity.robustness,

@@ -138,3 +138,30 @@ def _write_overlay(result: Plan, capture: Capture, rgb: Path | None, pad_m: floa
     path = folder / "overlay.png"
     write_png(path, object_view(picture, [g.rect for g in result.grasps], jaw, centimetre_px=centimetre))
     return path
+
+
+@command
+def serve(
+    host: Annotated[str, typer.Option(help="Address to listen on (loopback unless told otherwise).")] = "127.0.0.1",
+    port: Annotated[int, typer.Option(min=1, max=65535, help="TCP port.")] = 8000,
+    workers: Annotated[int, typer.Option(min=1, help="Plans computed at once.")] = 1,
+    queue: Annotated[int, typer.Option(min=0, help="Plans that may wait for a worker; beyond: 'busy' (503).")] = 2,
+    max_request_mb: Annotated[float, typer.Option(min=0.001, help="Largest request body, MiB.")] = 16.0,
+    world: Annotated[
+        str, typer.Option(help=f"Default world of the plans: {names_of(WORLDS)} (a request may choose).")
+    ] = PLAN_WORLD,
+    gripper: GripperOpt = DEFAULTS.sim.gripper.model,
+    grip_force: GripForceOpt = None,
+) -> None:
+    """Serve the planner of `plan` over HTTP for a robot's computer: POST /plan (depth and camera in, the plan
+    --json document out), GET /health, the OpenAPI schema at /openapi.json (docs/planning.md has a client)."""
+    try:
+        import uvicorn
+
+        from grasprefine.planning.service import ServiceConfig, make_app
+    except ImportError as exc:
+        fail(f"serve needs the serve extra ({exc.name} is missing): pip install 'grasprefine[serve]'")
+    simulation = sim_config("auto", world, gripper=gripper, grip_force=grip_force)
+    config = ServiceConfig(workers, queue, round(max_request_mb * 1024 * 1024), simulation)
+    typer.echo(f"grasprefine planner on http://{host}:{port} ({workers} workers, {queue} queued at most)", err=True)
+    uvicorn.run(make_app(config), host=host, port=port, log_level="warning")

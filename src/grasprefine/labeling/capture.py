@@ -20,6 +20,7 @@ the optical axis).
 
 from __future__ import annotations
 
+import io
 import json
 import math
 from dataclasses import dataclass
@@ -105,15 +106,29 @@ def load_capture(depth_path: str | Path, camera_path: str | Path) -> Capture:
     """
     depth_path, camera_path = Path(depth_path).expanduser(), Path(camera_path).expanduser()
     settings = _read_camera_file(camera_path)
-    depth = _read_depth(depth_path, float(settings.get("depth_scale", PNG_DEPTH_SCALE)))
-    height, width = depth.shape
+    if not depth_path.is_file():
+        raise CaptureError(depth_path, "no such depth file")
+    return capture_from(depth_path.read_bytes(), depth_path.suffix, settings, depth_path, camera_path)
+
+
+def capture_from(depth: bytes, kind: str, settings: Any, depth_name: Path, camera_name: Path) -> Capture:
+    """A capture from the bytes of a depth file (``kind`` ``.png`` or ``.npy``) and a camera file's parsed
+    JSON, as :func:`load_capture` reads them; errors name ``depth_name`` or ``camera_name`` (a file, or the
+    field of a request that carried it).
+
+    Raises:
+        CaptureError: as :func:`load_capture`.
+    """
+    settings = _check_camera_settings(camera_name, settings)
+    depth_m = _decode_depth(depth, kind, depth_name, float(settings.get("depth_scale", PNG_DEPTH_SCALE)))
+    height, width = depth_m.shape
     for key, size in (("width", width), ("height", height)):
         if key in settings and int(settings[key]) != size:
-            raise CaptureError(camera_path, f"{key} {settings[key]} differs from the depth image's {size} pixels")
-    pose = _pose(camera_path, settings)
+            raise CaptureError(camera_name, f"{key} {settings[key]} differs from the depth image's {size} pixels")
+    pose = _pose(camera_name, settings)
     origin = settings.get("pixel_origin", "centre")
     if origin not in PIXEL_ORIGINS:
-        raise CaptureError(camera_path, f"pixel_origin must be one of {', '.join(PIXEL_ORIGINS)}, got {origin!r}")
+        raise CaptureError(camera_name, f"pixel_origin must be one of {', '.join(PIXEL_ORIGINS)}, got {origin!r}")
     camera = CameraModel(
         width,
         height,
@@ -123,7 +138,7 @@ def load_capture(depth_path: str | Path, camera_path: str | Path) -> Capture:
         float(settings["cy"]) + PIXEL_ORIGINS[origin],
         tuple(float(v) for v in pose[:3, 3]),
     )
-    return Capture(depth, camera, pose, depth_path)
+    return Capture(depth_m, camera, pose, depth_name)
 
 
 def camera_frame_grasp(candidate: Candidate, capture: Capture, window_px: int = 5) -> CameraFrameGrasp:
@@ -170,11 +185,12 @@ def load_extrinsics(path: str | Path) -> np.ndarray:
         if "camera_to_base" not in content:
             raise CaptureError(path, "must hold a 4×4 matrix, or an object with the key camera_to_base")
         content = content["camera_to_base"]
-    return _rigid_transform(path, content, "the camera-to-robot transform")
+    return rigid_transform(path, content, "the camera-to-robot transform")
 
 
-def _rigid_transform(path: Path, content: Any, what: str) -> np.ndarray:
-    """``content`` as a 4×4 rigid transform, or a CaptureError naming ``what``."""
+def rigid_transform(path: Path, content: Any, what: str) -> np.ndarray:
+    """``content`` as a 4×4 rigid transform (metres), or a CaptureError naming ``path`` (a file, or the field of
+    a request) and ``what``."""
     try:
         pose = np.array(content, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -191,13 +207,16 @@ def _rigid_transform(path: Path, content: Any, what: str) -> np.ndarray:
     return pose
 
 
-def _read_camera_file(path: Path) -> dict[str, Any]:
+def _read_camera_file(path: Path) -> Any:
     if not path.is_file():
         raise CaptureError(path, "no such camera file")
     try:
-        settings = json.loads(path.read_text())
+        return json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise CaptureError(path, f"cannot be read as JSON: {exc}") from exc
+
+
+def _check_camera_settings(path: Path, settings: Any) -> dict[str, Any]:
     if not isinstance(settings, dict):
         raise CaptureError(path, "must hold a JSON object with fx, fy, cx, cy")
     missing = [k for k in ("fx", "fy", "cx", "cy") if k not in settings]
@@ -215,21 +234,19 @@ def _read_camera_file(path: Path) -> dict[str, Any]:
 
 def _pose(path: Path, settings: dict[str, Any]) -> np.ndarray:
     if "pose" in settings:
-        return _rigid_transform(path, settings["pose"], "pose")
+        return rigid_transform(path, settings["pose"], "pose")
     if "height_m" in settings:
         # Looking straight down: camera X = world +x, camera Y (image rows) = world -y, camera Z = world -z.
         return np.array([[1, 0, 0, 0], [0, -1, 0, 0], [0, 0, -1, float(settings["height_m"])], [0, 0, 0, 1]], float)
     raise CaptureError(path, "gives neither height_m (camera above the table, metres) nor pose (4×4)")
 
 
-def _read_depth(path: Path, png_scale: float) -> np.ndarray:
-    if not path.is_file():
-        raise CaptureError(path, "no such depth file")
-    suffix = path.suffix.lower()
+def _decode_depth(content: bytes, kind: str, path: Path, png_scale: float) -> np.ndarray:
+    suffix = kind.lower()
     if suffix == ".png":
         import cv2
 
-        raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        raw = cv2.imdecode(np.frombuffer(content, dtype=np.uint8), cv2.IMREAD_UNCHANGED) if content else None
         if raw is None:
             raise CaptureError(path, "cannot be read as a PNG image")
         if raw.dtype != np.uint16 or raw.ndim != 2:
@@ -237,9 +254,11 @@ def _read_depth(path: Path, png_scale: float) -> np.ndarray:
         depth = np.where(raw > 0, raw.astype(np.float64) * png_scale, np.nan)
     elif suffix == ".npy":
         try:
-            raw = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
+            raw = np.load(io.BytesIO(content), allow_pickle=False)
+        except (OSError, ValueError, EOFError) as exc:
             raise CaptureError(path, f"cannot be read as a NumPy array: {exc}") from exc
+        if not isinstance(raw, np.ndarray):
+            raise CaptureError(path, "must be a single .npy array of depths in metres, not an archive")
         if raw.ndim != 2 or not np.issubdtype(raw.dtype, np.number):
             raise CaptureError(path, f"must be a 2-D array of depths in metres, got {raw.dtype} of shape {raw.shape}")
         depth = raw.astype(np.float64)
