@@ -198,13 +198,5 @@ def _parse(body: PlanRequest, config: ServiceConfig) -> tuple[Capture, PlanConfi
         raise ValueError(f"world: choose one of {', '.join(WORLDS)}, got {world!r}")
     if body.method not in METHODS:
         raise ValueError(f"method: choose one of {', '.join(METHODS)}, got {body.method!r}")
-    plan_config = PlanConfig(
-        method=body.method,
-        budget=body.budget,
-        top=body.top,
-        seed=body.seed,
-        mass_kg=body.mass_kg,
-        friction=body.friction,
-        workers=1,
-    )
-    return capture, plan_config, replace(config.sim, world=world), extrinsics
+    options = body.model_dump(include={"method", "budget", "top", "seed", "mass_kg", "friction"})
+    return capture, PlanConfig(workers=1, **options), replace(config.sim, world=world), extrinsics
