@@ -173,3 +173,34 @@ def test_a_mass_and_friction_the_user_gives_are_the_objects_and_no_longer_assume
     assert assumed.mass_kg == pytest.approx(500 * rec.mesh.volume, rel=0.05)  # the paper world's 500 kg/m³
     with pytest.raises(ValueError, match="mass_kg must be a positive number"):
         PlanConfig(mass_kg=0.0)
+
+
+def test_the_network_method_needs_a_model_of_robust_success(box_capture):
+    from grasprefine.planning import PlanConfig, PlanError, plan_capture
+
+    sim, _ = box_capture
+    with pytest.raises(PlanError, match="no learned model of robust success ships for the realistic world"):
+        plan_capture(overhead_capture(sim), PlanConfig(method="network"))
+
+
+def test_the_network_method_judges_on_the_capture_alone(box_capture):
+    from grasprefine.agents.learned import ObjectiveMismatchWarning
+    from grasprefine.learning.model import default_model_path
+    from grasprefine.planning import PlanConfig, plan_capture
+    from grasprefine.sim import SimConfig
+
+    sim, _ = box_capture
+    config = PlanConfig(method="network", model_path=default_model_path(), top=3)
+    with pytest.warns(ObjectiveMismatchWarning, match="learned the paper objective"):
+        plan = plan_capture(overhead_capture(sim), config, SimConfig())
+    assert plan.method == "network" and plan.reconstruction is None and 1 <= len(plan.grasps) <= 3
+    probabilities = [g.p for g in plan.grasps]
+    assert probabilities == sorted(probabilities, reverse=True) and all(0.0 <= p <= 1.0 for p in probabilities)
+    for grasp in plan.grasps:
+        assert grasp.ci is None and grasp.samples == 0 and grasp.judged_by.startswith("network")
+        row, col = int(grasp.rect.y), int(grasp.rect.x)
+        assert sim.image.mask[row - 3 : row + 4, col - 3 : col + 4].any()  # on the box
+        # The centre is the grasp depth below the box's top (30 mm high, camera 0.7 m above the table).
+        assert grasp.camera.centre_m[2] == pytest.approx(0.7 - 0.03 + sim.config.trial.grasp_depth, abs=0.002)
+        assert grasp.camera.approach == pytest.approx((0.0, 0.0, 1.0), abs=1e-3)
+        assert grasp.camera.opening_m == pytest.approx(grasp.rect.w * 0.67 / sim.camera.fx, rel=0.01)

@@ -49,6 +49,9 @@ def plan(
     ] = PlanConfig.budget,
     top: Annotated[int, typer.Option(min=1, help="Grasps to return, best first.")] = PlanConfig.top,
     seed: Annotated[int, typer.Option(min=0, help="Seed of the uncertainty samples and the refiner.")] = 0,
+    model: Annotated[
+        Path | None, typer.Option(help="Learned model of --method network (default: the one shipped for the world).")
+    ] = None,
     mass_kg: Annotated[
         float | None,
         typer.Option(help="The object's mass if known (weighed), kg; default: the world's density × the volume."),
@@ -77,7 +80,14 @@ def plan(
     capture = load_capture(depth, camera)
     transform = None if extrinsics is None else load_extrinsics(extrinsics)
     config = PlanConfig(
-        method=method, refiner=refiner, budget=budget, top=top, seed=seed, mass_kg=mass_kg, friction=friction
+        method=method,
+        refiner=refiner,
+        budget=budget,
+        top=top,
+        seed=seed,
+        mass_kg=mass_kg,
+        friction=friction,
+        model_path=model,
     )
     simulation = sim_config("auto", world, gripper=gripper, grip_force=grip_force)
     progress = None if as_json else (lambda stage: typer.echo(f"… {stage}", err=True))
@@ -91,19 +101,26 @@ def plan(
         figures = result.reconstruction
         text = [
             f"{depth}: {len(result.grasps)} grasp{'s' * (len(result.grasps) != 1)} ({result.world} world, "
-            f"robust objective, method {result.method}; "
-            f"{result.candidates} candidates on the reconstruction, {result.seconds['total']:.1f} s)",
-            f"  reconstruction: {figures['height_m'] * 1000:.0f} mm high, {figures['footprint_cm2']:.0f} cm² "
-            f"footprint, {figures['mass_kg'] * 1000:.0f} g and friction {figures['friction']:.2f} "
-            f"({'given: ' + ', '.join(figures['given']) if figures['given'] else 'assumed'}); "
-            "it cannot know: " + "; ".join(result.assumptions),
+            f"robust objective, method {result.method}; {result.candidates} labeller candidates, "
+            f"{result.seconds['total']:.1f} s)"
         ]
+        if figures is not None:
+            text.append(
+                f"  reconstruction: {figures['height_m'] * 1000:.0f} mm high, {figures['footprint_cm2']:.0f} cm² "
+                f"footprint, {figures['mass_kg'] * 1000:.0f} g and friction {figures['friction']:.2f} "
+                f"({'given: ' + ', '.join(figures['given']) if figures['given'] else 'assumed'})"
+            )
+        text.append("  it cannot know: " + "; ".join(result.assumptions))
         for rank, grasp in enumerate(result.grasps):
             x, y, theta, w = grasp.rect.as_tuple()
-            low, high = grasp.estimate.ci
+            judged = (
+                f"p {grasp.p:.2f} predicted"
+                if grasp.ci is None
+                else f"p {grasp.p:.2f} [{grasp.ci[0]:.2f}, {grasp.ci[1]:.2f}] of {grasp.samples} samples"
+            )
             centre = ", ".join(f"{v:+.4f}" for v in grasp.camera.centre_m)
             line = (
-                f"  {rank}: p {grasp.estimate.p:.2f} [{low:.2f}, {high:.2f}] of {grasp.estimate.samples} samples  "
+                f"  {rank}: {judged}  "
                 f"x {x:6.1f}  y {y:6.1f}  θ {theta:+6.1f}°  w {w:5.1f} px  camera ({centre}) m, "
                 f"opening {grasp.camera.opening_m * 1000:.1f} mm  ({grasp.source})"
             )

@@ -141,22 +141,26 @@ def capture_from(depth: bytes, kind: str, settings: Any, depth_name: Path, camer
     return Capture(depth_m, camera, pose, depth_name)
 
 
-def camera_frame_grasp(candidate: Candidate, capture: Capture, window_px: int = 5) -> CameraFrameGrasp:
-    """The candidate's centre, closing axis and opening in the camera frame (and the centre in the world).
+def surface_point(capture: Capture, x: float, y: float, window_px: int = 5) -> np.ndarray:
+    """The camera-frame point (metres) seen at image point (x, y): its depth the median of the valid readings
+    within ``window_px`` pixels (noise and missing readings), the nearest valid reading when there is none."""
+    camera = capture.camera
+    depth = _depth_near(capture.depth_m, x, y, window_px)
+    return np.array([(x - camera.cx) * depth / camera.fx, (y - camera.cy) * depth / camera.fy, depth])
 
-    The depth at the centre is the median of the valid readings within ``window_px`` pixels (noise and
-    missing readings); the nearest valid reading when there is none.
-    """
+
+def camera_frame_grasp(candidate: Candidate, capture: Capture, window_px: int = 5) -> CameraFrameGrasp:
+    """The candidate's centre, closing axis and opening in the camera frame (and the centre in the world), the
+    centre on the surface seen there (:func:`surface_point`)."""
     camera, rect = capture.camera, candidate.rect
-    depth = _depth_near(capture.depth_m, rect.x, rect.y, window_px)
-    centre = np.array([(rect.x - camera.cx) * depth / camera.fx, (rect.y - camera.cy) * depth / camera.fy, depth])
+    centre = surface_point(capture, rect.x, rect.y, window_px)
     theta = math.radians(rect.theta)
     axis = (math.cos(theta), -math.sin(theta), 0.0)  # counter-clockwise on screen: image rows grow downwards
     world = capture.pose[:3, :3] @ centre + capture.pose[:3, 3]
     return CameraFrameGrasp(
         tuple(float(v) for v in centre),
         axis,
-        pixels_to_metres(camera, rect.w, depth),
+        pixels_to_metres(camera, rect.w, float(centre[2])),
         tuple(float(v) for v in world),
     )
 

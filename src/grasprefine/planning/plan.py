@@ -23,12 +23,14 @@ import numpy as np
 
 from grasprefine.agents import make_refiner, run_refiner
 from grasprefine.evaluation import label_simulator_image
-from grasprefine.labeling.capture import Capture
+from grasprefine.labeling.capture import Capture, CaptureError
 from grasprefine.labeling.config import LabelerConfig
+from grasprefine.learning.model import SavedModel
 from grasprefine.objectives import make_objective
 from grasprefine.objectives.robust import RobustConfig, RobustEstimate, estimate_robust
 from grasprefine.objects import ObjectConfig
 from grasprefine.objects.meshfile import DecompositionConfig, default_cache_dir
+from grasprefine.planning.network import NetworkSearchConfig, network_search, rect_pose
 from grasprefine.planning.reconstruct import ASSUMPTIONS, Reconstruction, ReconstructionConfig, reconstruct
 from grasprefine.refinement import RefinementSession
 from grasprefine.sim import SimConfig
@@ -38,6 +40,7 @@ from grasprefine.types import GraspRect, GraspRefineError, WorldGrasp
 
 METHODS = {
     "reconstruct": "a 2.5D model of the object from the capture, robust refinement in simulation on it",
+    "network": "the learned model of the world's robust success on crops of the capture, no simulation",
 }
 """The ways ``plan`` judges a grasp, with what each means."""
 
@@ -63,6 +66,9 @@ class PlanConfig:
         mass_kg: the object's mass when the user knows it (weighed), kilograms; None: the world's default
             density times the reconstruction's volume (which the filled hidden side overestimates).
         friction: the object's sliding friction when known; None: the world's default material's.
+        model_path: the learned model of ``network`` (None: the one shipped for the world and the robust
+            objective).
+        network: the network's search around the labeller's candidates.
         top: grasps returned, best first; candidates are judged until this many are robust successes.
         seed: seed of the sensor noise, the uncertainty samples and the refiner.
         workers: threads for the simulated samples (None: one per core).
@@ -79,6 +85,8 @@ class PlanConfig:
     workers: int | None = None
     mass_kg: float | None = None
     friction: float | None = None
+    model_path: Path | None = None
+    network: NetworkSearchConfig = field(default_factory=NetworkSearchConfig)
     robust: RobustConfig = field(default_factory=RobustConfig)
     reconstruction: ReconstructionConfig = field(default_factory=ReconstructionConfig)
     decomposition: DecompositionConfig = RECONSTRUCTION_DECOMPOSITION
@@ -138,29 +146,46 @@ class PlannedGrasp:
         rect: its rectangle in the capture's pixels (x, y, θ counter-clockwise on screen, opening w).
         camera: its pose in the capture's camera frame (OpenCV axes).
         robot: its pose in the robot's frame (None without the camera-to-robot transform).
-        estimate: its robust estimate on the reconstruction (the refined grasp's: its fresh verification).
-        source: where it came from (``candidate N`` of the labeller, or ``refined by NAME from candidate N``).
+        p: its estimated robust success: successes / samples in simulation on the reconstruction (a refined
+            grasp's: its fresh verification), or the network's predicted probability.
+        ci: the Wilson 95 % interval of a simulated estimate (None for a prediction).
+        samples: uncertainty samples simulated for ``p`` (0 for a prediction).
+        successes: how many of them held (None for a prediction).
+        judged_by: what ``p`` came from.
+        source: where the grasp came from (``candidate N`` of the labeller, ``refined by NAME from candidate N``,
+            ``network search from candidate N``).
     """
 
     rect: GraspRect
     camera: GraspPose
     robot: GraspPose | None
-    estimate: RobustEstimate
+    p: float
+    ci: tuple[float, float] | None
+    samples: int
+    successes: int | None
+    judged_by: str
     source: str
+
+    @staticmethod
+    def simulated(rect: GraspRect, camera: GraspPose, robot: GraspPose | None, estimate: RobustEstimate, source: str):
+        """A grasp judged by a robust estimate in simulation on the reconstruction."""
+        judged = "simulation on the reconstruction"
+        return PlannedGrasp(
+            rect, camera, robot, estimate.p, estimate.ci, estimate.samples, estimate.successes, judged, source
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: ``rect`` (pixels, degrees), ``camera`` and ``robot`` poses, ``p`` with ``ci``,
         ``samples`` and ``successes``, ``judged_by`` and ``source``."""
-        low, high = self.estimate.ci
         return {
             "rect": [round(v, 2) for v in self.rect.as_tuple()],
             "camera": self.camera.to_dict(),
             "robot": None if self.robot is None else self.robot.to_dict(),
-            "p": round(self.estimate.p, 4),
-            "ci": [round(low, 4), round(high, 4)],
-            "samples": self.estimate.samples,
-            "successes": self.estimate.successes,
-            "judged_by": "simulation on the reconstruction",
+            "p": round(self.p, 4),
+            "ci": None if self.ci is None else [round(v, 4) for v in self.ci],
+            "samples": self.samples,
+            "successes": self.successes,
+            "judged_by": self.judged_by,
             "source": self.source,
         }
 
@@ -172,12 +197,12 @@ class Plan:
     Attributes:
         method: how the grasps were judged (a name of :data:`METHODS`).
         world: the world they were judged in.
-        grasps: best first (robust successes first, then by estimated p).
-        candidates: labeller candidates found on the reconstruction's image.
-        reconstruction: the solid's figures: ``height_m``, ``footprint_cm2``, ``volume_cm3``, ``mass_kg``,
-            ``friction``, ``given`` (which of those two the user gave; the others are assumed), ``pieces``,
-            ``mesh`` (its file).
-        assumptions: what the reconstruction cannot know.
+        grasps: best first (robust successes first, then by p).
+        candidates: labeller candidates found on the image judged (the reconstruction's, or the capture).
+        reconstruction: the solid's figures (None for ``network``): ``height_m``, ``footprint_cm2``,
+            ``volume_cm3``, ``mass_kg``, ``friction``, ``given`` (which of those two the user gave; the others are
+            assumed), ``pieces``, ``mesh`` (its file).
+        assumptions: what the judgement cannot know.
         seconds: wall time per stage.
     """
 
@@ -185,7 +210,7 @@ class Plan:
     world: str
     grasps: tuple[PlannedGrasp, ...]
     candidates: int
-    reconstruction: dict[str, Any]
+    reconstruction: dict[str, Any] | None
     assumptions: tuple[str, ...] = tuple(ASSUMPTIONS.values())
     seconds: dict[str, float] = field(default_factory=dict)
 
@@ -278,6 +303,8 @@ def plan_capture(
     """
     config = config or PlanConfig()
     say = progress or (lambda _: None)
+    if config.method == "network":
+        return plan_with_network(capture, config, sim_config or SimConfig(world="realistic"), extrinsics, labeler)
     seconds: dict[str, float] = {}
     started = time.perf_counter()
     say("reconstructing the object from the capture")
@@ -328,7 +355,8 @@ def plan_capture(
     for estimate, source in found[: config.top]:
         camera_pose = capture_pose(estimate.world, sim, rec)
         robot = None if extrinsics is None else camera_pose.transformed(extrinsics)
-        grasps.append(PlannedGrasp(capture_rect(camera_pose, capture), camera_pose, robot, estimate, source))
+        rect = capture_rect(camera_pose, capture)
+        grasps.append(PlannedGrasp.simulated(rect, camera_pose, robot, estimate, source))
     seconds["total"] = time.perf_counter() - started
     figures = {
         "height_m": round(rec.height_m, 4),
@@ -342,3 +370,68 @@ def plan_capture(
     }
     assumed = tuple(text for name, text in ASSUMPTIONS.items() if getattr(config, name, None) is None)
     return Plan(config.method, sim_config.world, tuple(grasps), len(labels.candidates), figures, assumed, seconds)
+
+
+def network_model(config: PlanConfig, world: str) -> SavedModel:
+    """The model ``network`` judges by: ``model_path``, else the one shipped for ``world`` and the robust
+    objective (a warning when a model learned another objective or other physics).
+
+    Raises:
+        PlanError: none is given and none ships for ``world``.
+    """
+    from grasprefine.agents.learned import check_objective
+    from grasprefine.learning.model import load_model, shipped_model_path
+
+    path = config.model_path or shipped_model_path(world, "robust")
+    if path is None:
+        raise PlanError(
+            f"no learned model of robust success ships for the {world} world yet: give one with --model FILE "
+            f"(train it: python benchmarks/train_default.py --world {world} --objective robust), or use "
+            "--method reconstruct"
+        )
+    model = load_model(path)
+    check_objective(model.objective, "robust")
+    return model
+
+
+def plan_with_network(
+    capture: Capture,
+    config: PlanConfig,
+    sim_config: SimConfig,
+    extrinsics: np.ndarray | None,
+    labeler: LabelerConfig | None,
+) -> Plan:
+    """Plan ``capture`` with the network as the only judge (:mod:`.network`); no simulation.
+
+    Raises:
+        CaptureError: no object stands above the table in the capture.
+        PlanError: no model for the world, or the labeller finds no candidate on the capture.
+    """
+    from grasprefine.agents.learned import check_physics
+    from grasprefine.labeling.labeler import label_image
+    from grasprefine.labeling.segment import segment_object
+
+    started = time.perf_counter()
+    model = network_model(config, sim_config.world)
+    check_physics(model.settings_digest, sim_config.digest)
+    labeler = labeler or LabelerConfig()
+    segmentation = segment_object(capture.depth_m, capture.camera, labeler)
+    if not segmentation.mask.any():
+        raise CaptureError(capture.source or Path("capture"), "no object stands above the table plane")
+    gripper = sim_config.gripper
+    labels = label_image(capture.depth_m, capture.camera, gripper.max_opening, gripper.pad_size, labeler)
+    if not labels.candidates:
+        raise PlanError(f"the labeller finds no candidate on the capture ({labels.reason})")
+    rng = np.random.default_rng(config.seed)
+    found = network_search(capture, segmentation.plane, labels.candidates, model, config.top, config.network, rng)
+    judged = f"network ({config.model_path or 'shipped'}; trained in the {model.world} world for {model.objective})"
+    grasps = []
+    for rect, probability, origin in found:
+        centre, approach, axis, opening = rect_pose(rect, capture, segmentation.plane, sim_config.trial)
+        camera_pose = GraspPose(_tuple(centre), _tuple(approach), _tuple(axis), opening)
+        robot = None if extrinsics is None else camera_pose.transformed(extrinsics)
+        source = f"network search from candidate {origin}"
+        grasps.append(PlannedGrasp(rect, camera_pose, robot, probability, None, 0, None, judged, source))
+    seconds = {"total": time.perf_counter() - started}
+    assumed = ("p is the network's prediction from the capture's crop, not a simulated estimate",)
+    return Plan(config.method, sim_config.world, tuple(grasps), len(labels.candidates), None, assumed, seconds)

@@ -176,7 +176,8 @@ def make_app(config: ServiceConfig | None = None) -> FastAPI:
         except PlanError as exc:
             return error(422, str(exc))
         document = result.to_dict()
-        document["reconstruction"].pop("mesh", None)
+        if document["reconstruction"] is not None:
+            document["reconstruction"].pop("mesh", None)
         return document
 
     app.add_middleware(BodyLimit, limit=config.max_request_bytes)
