@@ -17,6 +17,7 @@ from grasprefine.planning import ReconstructionConfig, reconstruct
 from grasprefine.planning.plan import GraspPose, capture_rect
 from grasprefine.sensing import DepthSensorConfig, apply_depth_sensor
 from grasprefine.sim import GraspSimulator
+from grasprefine.types import WorldGrasp
 
 LOOKING_DOWN = np.array([[1, 0, 0, 0], [0, -1, 0, 0], [0, 0, -1, 0.7], [0, 0, 0, 1]], dtype=float)
 """Camera-to-world pose of the overhead camera 0.7 m above the table (OpenCV axes)."""
@@ -92,6 +93,43 @@ def test_a_planned_grasp_is_drawn_where_the_camera_sees_it():
     assert in_camera.transformed(world_from_camera).centre_m == pytest.approx(tuple(centre))
 
 
+def test_a_grasp_on_a_turned_and_moved_reconstruction_comes_back_in_the_capture():
+    """The simulation's resting pose (body = table frame) is undone before the table frame is placed in the camera."""
+    from types import SimpleNamespace
+
+    from grasprefine.planning.plan import capture_pose
+    from grasprefine.sim.engine import SettleReport
+
+    turn = math.radians(30.0)
+    rest = SettleReport(0.2, (0.01, -0.02, 0.0), (math.cos(turn / 2), 0.0, 0.0, math.sin(turn / 2)))
+    camera_from_table = np.linalg.inv(LOOKING_DOWN)  # the table frame is the world here
+    reconstruction = SimpleNamespace(camera_from_table=camera_from_table)
+    # A grasp at table-frame (0.03, 0, 0.02), closing along table x, as the simulation sees it after the turn.
+    in_table, closing = np.array([0.03, 0.0, 0.02]), np.array([1.0, 0.0, 0.0])
+    rotation = np.array([[math.cos(turn), -math.sin(turn), 0], [math.sin(turn), math.cos(turn), 0], [0, 0, 1]])
+    in_sim = rotation @ in_table + np.array(rest.position)
+    world = WorldGrasp(tuple(in_sim), turn, 0.05, 0.1, False, 0.05, 0.04)
+    pose = capture_pose(world, SimpleNamespace(settle=rest), reconstruction)
+    expected = camera_from_table[:3, :3] @ in_table + camera_from_table[:3, 3]
+    assert pose.centre_m == pytest.approx(tuple(expected), abs=1e-9)
+    assert pose.closing_axis == pytest.approx(tuple(camera_from_table[:3, :3] @ closing), abs=1e-9)
+    assert pose.approach == pytest.approx((0.0, 0.0, 1.0), abs=1e-9)
+
+
+def test_the_rectangle_is_drawn_at_the_surface_the_jaws_close_on():
+    # Off the optical axis, the fingertips 20 mm below the surface project elsewhere than the surface does.
+    sim = GraspSimulator("box:0.06x0.04x0.03")
+    surface = np.array([0.08, 0.05, 0.03])  # world, metres
+    tips = surface - np.array([0.0, 0.0, 0.02])
+    pose = GraspPose(tuple(tips), (0.0, 0.0, -1.0), (1.0, 0.0, 0.0), 0.05).transformed(np.linalg.inv(LOOKING_DOWN))
+    rect = capture_rect(pose, overhead_capture(sim), lift_m=0.02)
+    u, v, depth = world_to_pixel(sim.camera, surface)
+    assert (rect.x, rect.y) == pytest.approx((u, v), abs=1e-9)
+    assert rect.w == pytest.approx(0.05 * sim.camera.fx / depth)
+    unlifted = capture_rect(pose, overhead_capture(sim))
+    assert abs(unlifted.x - u) > 0.5  # the parallax the lift removes: half a pixel and more here
+
+
 def test_extrinsics_files(tmp_path):
     transform = [[0, -1, 0, 0.5], [-1, 0, 0, 0.0], [0, 0, -1, 0.7], [0, 0, 0, 1]]
     (tmp_path / "bare.json").write_text(json.dumps(transform))
@@ -133,9 +171,15 @@ def test_plan_returns_grasps_that_hold_the_true_object(box_capture):
     assert json.loads((folder / "out" / "plan.json").read_text())["grasps"] == plan["grasps"]
     best = plan["grasps"][0]
     assert best["p"] >= 0.9 and best["ci"][0] <= best["p"] <= best["ci"][1]
-    # The robot frame is the world here: the grasp sits on the box (30 mm high, settled at the origin).
+    # The robot frame is the world here: the grasp sits on the box (30 mm high, settled at the origin), the
+    # gripper comes straight down and closes in the table plane.
     x, y, z = best["robot"]["centre_m"]
     assert abs(x) < 0.03 + 0.002 and abs(y) < 0.02 + 0.002 and 0.0 < z < 0.03
+    assert best["robot"]["approach"] == pytest.approx([0.0, 0.0, -1.0], abs=2e-3)
+    assert best["camera"]["approach"] == pytest.approx([0.0, 0.0, 1.0], abs=2e-3)
+    assert abs(best["robot"]["closing_axis"][2]) < 2e-3
+    yaw = math.degrees(math.atan2(best["robot"]["closing_axis"][1], best["robot"]["closing_axis"][0]))
+    assert (yaw - best["rect"][2] + 90.0) % 180.0 - 90.0 == pytest.approx(0.0, abs=0.5)  # θ is the world yaw
     # Executed on the true box from its rectangle in the capture, the best grasp holds.
     from grasprefine.types import GraspRect
 
@@ -146,7 +190,7 @@ def test_plan_returns_grasps_that_hold_the_true_object(box_capture):
 @pytest.mark.parametrize(
     ("option", "value", "message"),
     [
-        ("--method", "magic", "--method 'magic': choose one of reconstruct"),
+        ("--method", "magic", "--method 'magic': choose one of reconstruct, network"),
         ("--extrinsics", "{folder}/missing.json", "{folder}/missing.json: no such extrinsics file"),
         ("--depth", "{folder}/table.npy", "{folder}/table.npy: no object stands above the table plane"),
     ],

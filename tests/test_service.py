@@ -145,6 +145,20 @@ def test_bad_requests_get_one_line_and_a_4xx(service, box_request, body, status,
     assert_up_and_planning(url, box_request)
 
 
+def test_a_chunked_body_over_the_limit_and_an_unknown_path_get_one_line(service, box_request):
+    url, _ = service
+
+    def chunks():
+        for _ in range(3):
+            yield b"x" * (512 * 1024)  # 1.5 MiB in all, no Content-Length
+
+    answer = httpx.post(f"{url}/plan", content=chunks(), headers={"Content-Type": "application/json"}, timeout=30)
+    assert answer.status_code == 413 and answer.json() == {"error": "request body exceeds the limit of 1048576 bytes"}
+    missing = httpx.get(f"{url}/nowhere", timeout=10)
+    assert missing.status_code == 404 and set(missing.json()) == {"error"}
+    assert_up_and_planning(url, box_request)
+
+
 def test_a_client_that_disconnects_mid_request_leaves_the_service_up(service, box_request):
     url, port = service
     body = json.dumps(box_request).encode()
@@ -154,5 +168,11 @@ def test_a_client_that_disconnects_mid_request_leaves_the_service_up(service, bo
         raw.sendall(head.encode() + b"\r\n\r\n" + body[: len(body) // 2])  # half the body, then gone
     with socket.create_connection(("127.0.0.1", port), timeout=10) as raw:
         raw.sendall(b"POST /plan HTTP/1.1\r\nHost: 127.0.0.1\r\n")  # headers never finished
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as raw:
+        raw.sendall(head.encode() + b"\r\n\r\n" + body)  # a whole request, gone before its plan is answered
+        time.sleep(0.5)
     assert httpx.get(f"{url}/health", timeout=10).json()["status"] == "ok"
+    deadline = time.monotonic() + TIMEOUT_S  # the abandoned plan may still hold the one worker for a while
+    while httpx.get(f"{url}/health", timeout=10).json()["running"] and time.monotonic() < deadline:
+        time.sleep(0.2)
     assert_up_and_planning(url, box_request)

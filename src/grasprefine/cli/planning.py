@@ -6,6 +6,8 @@ import json
 from pathlib import Path
 from typing import Annotated
 
+import cv2
+import numpy as np
 import typer
 
 from grasprefine.agents import REFINERS
@@ -24,6 +26,7 @@ from grasprefine.cli.common import (
 from grasprefine.labeling.capture import Capture
 from grasprefine.planning import METHODS, Plan, PlanConfig
 from grasprefine.sim.worlds import WORLDS
+from grasprefine.viz import depth_to_rgb
 
 PLAN_WORLD = "realistic"
 """The world ``plan`` judges grasps in unless told: the one with a sensor, sourced materials and a carry."""
@@ -77,8 +80,14 @@ def plan(
         fail(f"--method {method!r}: choose one of {names_of(METHODS)}")
     if refiner not in REFINERS:
         fail(f"--refiner {refiner!r}: choose one of {names_of(REFINERS)}")
+    if model is not None and method != "network":
+        fail(f"--model {model}: only --method network judges by a learned model")
+    for option, value in (("--mass-kg", mass_kg), ("--friction", friction)):
+        if value is not None and not value > 0:
+            fail(f"{option} {value:g}: must be positive")
     capture = load_capture(depth, camera)
     transform = None if extrinsics is None else load_extrinsics(extrinsics)
+    picture = _picture(capture, rgb)  # checked before minutes of planning
     config = PlanConfig(
         method=method,
         refiner=refiner,
@@ -94,7 +103,7 @@ def plan(
     result = plan_capture(capture, config, simulation, transform, progress=progress)
     payload = result.to_dict() | {"depth": str(depth)}
     folder = out or Path("runs") / "plan" / depth.stem
-    payload["overlay"] = str(_write_overlay(result, capture, rgb, simulation.gripper.pad_size[1], folder))
+    payload["overlay"] = str(_write_overlay(result, capture, picture, simulation.gripper.pad_size[1], folder))
     (folder / "plan.json").write_text(json.dumps(payload, indent=2) + "\n")
 
     def lines() -> list[str]:
@@ -132,22 +141,23 @@ def plan(
     emit(as_json, payload, lines)
 
 
-def _write_overlay(result: Plan, capture: Capture, rgb: Path | None, pad_m: float, folder: Path) -> Path:
-    """The planned grasps (best first, numbered) drawn on the capture's colour image or its depth, around the
-    object, with a 1 cm scale bar at the object's depth."""
-    import cv2
-    import numpy as np
+def _picture(capture: Capture, rgb: Path | None) -> np.ndarray:
+    """What the overlay is drawn on: the colour image of the same view, or the capture's depth."""
+    if rgb is None:
+        return depth_to_rgb(capture.depth_m)
+    image = cv2.imread(str(rgb), cv2.IMREAD_COLOR)
+    if image is None or image.shape[:2] != capture.depth_m.shape:
+        fail(f"--rgb {rgb}: must be a colour image of the depth image's size {capture.depth_m.shape[::-1]}")
+    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
 
+
+def _write_overlay(result: Plan, capture: Capture, picture: np.ndarray, pad_m: float, folder: Path) -> Path:
+    """The planned grasps (best first, numbered) drawn on ``picture`` around the object, with a 1 cm scale bar at
+    the object's depth."""
     from grasprefine.geometry import metres_to_pixels
     from grasprefine.outputs import write_png
-    from grasprefine.viz import depth_to_rgb, object_view
+    from grasprefine.viz import object_view
 
-    picture = depth_to_rgb(capture.depth_m)
-    if rgb is not None:
-        image = cv2.imread(str(rgb), cv2.IMREAD_COLOR)
-        if image is None or image.shape[:2] != capture.depth_m.shape:
-            fail(f"{rgb}: must be a colour image of the depth image's size {capture.depth_m.shape[::-1]}")
-        picture = cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
     depth = float(np.median([g.camera.centre_m[2] for g in result.grasps]))
     centimetre = metres_to_pixels(capture.camera, 0.01, depth)
     jaw = metres_to_pixels(capture.camera, pad_m, depth)

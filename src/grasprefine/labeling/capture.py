@@ -127,7 +127,7 @@ def capture_from(depth: bytes, kind: str, settings: Any, depth_name: Path, camer
             raise CaptureError(camera_name, f"{key} {settings[key]} differs from the depth image's {size} pixels")
     pose = _pose(camera_name, settings)
     origin = settings.get("pixel_origin", "centre")
-    if origin not in PIXEL_ORIGINS:
+    if not isinstance(origin, str) or origin not in PIXEL_ORIGINS:
         raise CaptureError(camera_name, f"pixel_origin must be one of {', '.join(PIXEL_ORIGINS)}, got {origin!r}")
     camera = CameraModel(
         width,

@@ -3,23 +3,26 @@
 The labeller's candidates on the capture seed a search: around each, ``proposals`` Gaussian perturbations of its
 rectangle; the network predicts every proposal's success from its grasp-aligned crop of the capture (the crop the
 network was trained on: heights above the table, metres, at the table plane's scale), and the best-predicted
-grasps that are apart from each other are kept. A grasp's pose follows from the capture alone: its centre
-``grasp_depth`` below the surface seen under it (never closer than ``table_clearance`` to the table plane), its
-closing axis the rectangle's direction in the table plane.
+grasps that are apart from each other are kept. A grasp's pose follows from the capture alone, as the simulated
+worlds map an image rectangle to a grasp (:func:`rect_pose`). The crops take heights as the camera's distance to
+the table minus the depth: the capture must look straight down at the table (:func:`check_overhead`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
 from grasprefine.labeling.candidate import Candidate
-from grasprefine.labeling.capture import Capture, surface_point
+from grasprefine.labeling.capture import Capture, CaptureError
+from grasprefine.labeling.segment import Segmentation
 from grasprefine.learning.crop import grasp_crops
 from grasprefine.learning.model import SavedModel
-from grasprefine.sim.config import TrialConfig
+from grasprefine.sim.config import GripperConfig, TrialConfig
+from grasprefine.sim.mapping import surface_depth
 from grasprefine.types import CameraModel, GraspRect
 
 
@@ -88,21 +91,49 @@ def _apart(a: GraspRect, b: GraspRect, config: NetworkSearchConfig) -> bool:
     return math.hypot(a.x - b.x, a.y - b.y) >= config.min_separation_px or turned > config.min_separation_deg
 
 
-def rect_pose(rect: GraspRect, capture: Capture, plane: np.ndarray, trial: TrialConfig) -> tuple:
-    """A capture rectangle's grasp in the camera frame: (centre, approach, closing axis, opening), metres.
+MAX_TILT_DEG = 10.0
+"""Largest angle between the optical axis and the table's normal the network's crops allow, degrees: they take
+heights as the camera's distance to the table minus the depth, which holds for a camera looking straight down."""
 
-    The centre is ``trial.grasp_depth`` below the surface seen around the rectangle's centre (the median reading
-    within 5 pixels) along the table's normal, and at least ``trial.table_clearance`` above the table; the
-    approach is against the normal; the closing axis is the rectangle's direction projected onto the table; the
-    opening is ``w`` at the surface's depth.
+
+def check_overhead(capture: Capture, plane: np.ndarray) -> None:
+    """Raise unless the capture looks (within :data:`MAX_TILT_DEG`) straight down at the table plane.
+
+    Raises:
+        CaptureError: the camera is tilted further.
     """
-    normal, offset = plane[:3], plane[3]
-    surface = surface_point(capture, rect.x, rect.y)
+    tilt = math.degrees(math.acos(min(1.0, abs(float(plane[2]) / float(np.linalg.norm(plane[:3]))))))
+    if tilt > MAX_TILT_DEG:
+        raise CaptureError(
+            capture.source or Path("capture"),
+            f"the camera looks {tilt:.0f}° away from straight down at the table; the network method needs at most "
+            f"{MAX_TILT_DEG:.0f}° (use the reconstruct method)",
+        )
+
+
+def rect_pose(
+    rect: GraspRect, capture: Capture, segmentation: Segmentation, trial: TrialConfig, gripper: GripperConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """A capture rectangle's grasp in the camera frame as the image→world mapping of the simulated worlds makes
+    it (:func:`~grasprefine.sim.mapping.image_to_world`): (fingertips' centre, approach, closing axis, opening),
+    metres.
+
+    The surface is the object's highest point under the jaws' footprint (``w`` × the pad width), seen along the
+    rectangle's centre ray; the fingertips go ``trial.grasp_depth`` below it along the table's normal, never
+    closer than ``trial.table_clearance`` to the table; the approach is against the normal; the closing axis is
+    the rectangle's direction in the table plane; the opening is ``w`` at the surface's depth, clipped to the
+    gripper's.
+    """
+    camera = overhead_camera(capture, segmentation.plane)
+    depth = surface_depth(rect, camera, segmentation.depth, segmentation.mask, gripper.pad_size[1])
+    ray = np.array([(rect.x - camera.cx) / camera.fx, (rect.y - camera.cy) / camera.fy, 1.0])
+    normal, offset = segmentation.plane[:3], segmentation.plane[3]
+    surface = depth * ray
     height = float(normal @ surface + offset)
-    down = min(trial.grasp_depth, max(height - trial.table_clearance, 0.0))
-    centre = surface - down * normal
+    tip = max(height - trial.grasp_depth, trial.table_clearance)
+    centre = surface - (height - tip) * normal
     theta = math.radians(rect.theta)
     direction = np.array([math.cos(theta), -math.sin(theta), 0.0])  # counter-clockwise on screen
     axis = direction - (direction @ normal) * normal
-    opening = rect.w * float(surface[2]) / capture.camera.fx
+    opening = min(rect.w * depth / camera.fx, gripper.max_opening)
     return centre, -normal, axis / np.linalg.norm(axis), opening

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -30,7 +32,7 @@ from grasprefine.objectives import make_objective
 from grasprefine.objectives.robust import RobustConfig, RobustEstimate, estimate_robust
 from grasprefine.objects import ObjectConfig
 from grasprefine.objects.meshfile import DecompositionConfig, default_cache_dir
-from grasprefine.planning.network import NetworkSearchConfig, network_search, rect_pose
+from grasprefine.planning.network import NetworkSearchConfig, check_overhead, network_search, rect_pose
 from grasprefine.planning.reconstruct import ASSUMPTIONS, Reconstruction, ReconstructionConfig, reconstruct
 from grasprefine.refinement import RefinementSession
 from grasprefine.sim import SimConfig
@@ -107,7 +109,8 @@ class GraspPose:
     """A parallel-jaw grasp in one frame, metres.
 
     Attributes:
-        centre_m: the point between the fingertips at the grasp.
+        centre_m: the fingertips' centre at the grasp: midway between the two pads' lower edges (their tips),
+            where a tool centre point at the fingertips goes; the pads reach their height above it.
         approach: unit vector the gripper moves along to reach the grasp (towards the table).
         closing_axis: unit vector from one jaw to the other.
         opening_m: the jaws' opening before they close.
@@ -227,6 +230,17 @@ class Plan:
         }
 
 
+def _rank(estimate: RobustEstimate) -> tuple[bool, float, float]:
+    """How a plan orders its grasps: robust successes first, then by p, then by mean score."""
+    return estimate.success, estimate.p, estimate.score
+
+
+def assumptions(config: PlanConfig) -> tuple[str, ...]:
+    """What a reconstruction's judgement assumes: the hidden side always, the mass and friction unless given."""
+    given = {"mass_kg": config.mass_kg is not None, "friction": config.friction is not None}
+    return tuple(text for name, text in ASSUMPTIONS.items() if not given.get(name, False))
+
+
 def _tuple(vector: np.ndarray) -> tuple[float, float, float]:
     return tuple(float(v) for v in vector)  # type: ignore[return-value]
 
@@ -254,15 +268,18 @@ def capture_pose(world: WorldGrasp, sim: Engine, reconstruction: Reconstruction)
     return in_sim.transformed(reconstruction.camera_from_table @ table_from_sim)
 
 
-def capture_rect(pose: GraspPose, capture: Capture) -> GraspRect:
-    """The rectangle a camera-frame grasp draws in the capture: its centre projected, its jaws' tips
+def capture_rect(pose: GraspPose, capture: Capture, lift_m: float = 0.0) -> GraspRect:
+    """The rectangle a camera-frame grasp draws in the capture, at the surface its jaws close on, ``lift_m``
+    metres above the fingertips against the approach (as the image→world mapping has it: the fingertips go
+    ``grasp_depth`` below the surface under the jaws): that point projected, the jaws' tips at that height
     projected for the angle and the opening in pixels."""
     camera = capture.camera
 
     def project(point: np.ndarray) -> np.ndarray:
         return np.array([camera.fx * point[0] / point[2] + camera.cx, camera.fy * point[1] / point[2] + camera.cy])
 
-    centre, axis = np.asarray(pose.centre_m), np.asarray(pose.closing_axis)
+    axis = np.asarray(pose.closing_axis)
+    centre = np.asarray(pose.centre_m) - lift_m * np.asarray(pose.approach)
     tips = [project(centre + sign * pose.opening_m / 2 * axis) for sign in (-1.0, 1.0)]
     u, v = project(centre)
     du, dv = tips[1] - tips[0]
@@ -278,11 +295,22 @@ def write_object(reconstruction: Reconstruction, config: PlanConfig, cache_dir: 
     known = {k: v for k, v in (("mass_kg", config.mass_kg), ("friction", config.friction)) if v is not None}
     key = np.round(reconstruction.heights, 5).tobytes() + repr(sorted(known.items())).encode()
     folder = (cache_dir or default_cache_dir()) / "captures" / hashlib.sha256(key).hexdigest()[:16]
-    path = reconstruction.write(folder / "object.obj")
     if known:
         lines = "".join(f"{name} = {value!r}\n" for name, value in known.items())
-        (folder / "materials.toml").write_text('["object.obj"]  # given to grasprefine plan\n' + lines)
+        _write_atomically(folder / "materials.toml", ('["object.obj"]  # given to grasprefine plan\n' + lines).encode())
+    path = folder / "object.obj"
+    if not path.is_file():  # the same capture and material again: the same solid, already there
+        _write_atomically(path, reconstruction.mesh.export(file_type="obj").encode())
     return path
+
+
+def _write_atomically(path: Path, content: bytes) -> None:
+    """Write ``content`` under a temporary name, then rename it: a reader (another plan of the same capture)
+    never sees half a file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}")
+    temporary.write_bytes(content)
+    temporary.replace(path)
 
 
 def plan_capture(
@@ -340,7 +368,7 @@ def plan_capture(
         if sum(e.success for e, _ in found) >= config.top:
             break
     seconds["robust"] = time.perf_counter() - began
-    found.sort(key=lambda pair: (pair[0].success, pair[0].p, pair[0].score), reverse=True)
+    found.sort(key=lambda pair: _rank(pair[0]), reverse=True)
     best, best_source = found[0]
     if not best.success and config.budget > 0:
         say(f"refining {best_source} with {config.refiner} ({config.budget} samples at most)")
@@ -350,12 +378,12 @@ def plan_capture(
         seconds["refine"] = time.perf_counter() - began
         if result.verification is not None:
             found.insert(0, (result.verification, f"refined by {config.refiner} from {best_source}"))
-            found.sort(key=lambda pair: (pair[0].success, pair[0].p), reverse=True)
+            found.sort(key=lambda pair: _rank(pair[0]), reverse=True)
     grasps = []
     for estimate, source in found[: config.top]:
         camera_pose = capture_pose(estimate.world, sim, rec)
         robot = None if extrinsics is None else camera_pose.transformed(extrinsics)
-        rect = capture_rect(camera_pose, capture)
+        rect = capture_rect(camera_pose, capture, max(estimate.world.surface_height - estimate.world.position[2], 0))
         grasps.append(PlannedGrasp.simulated(rect, camera_pose, robot, estimate, source))
     seconds["total"] = time.perf_counter() - started
     figures = {
@@ -368,8 +396,9 @@ def plan_capture(
         "pieces": len(sim.object.pieces),
         "mesh": str(path),
     }
-    assumed = tuple(text for name, text in ASSUMPTIONS.items() if getattr(config, name, None) is None)
-    return Plan(config.method, sim_config.world, tuple(grasps), len(labels.candidates), figures, assumed, seconds)
+    return Plan(
+        config.method, sim_config.world, tuple(grasps), len(labels.candidates), figures, assumptions(config), seconds
+    )
 
 
 def network_model(config: PlanConfig, world: str) -> SavedModel:
@@ -385,9 +414,9 @@ def network_model(config: PlanConfig, world: str) -> SavedModel:
     path = config.model_path or shipped_model_path(world, "robust")
     if path is None:
         raise PlanError(
-            f"no learned model of robust success ships for the {world} world yet: give one with --model FILE "
-            f"(train it: python benchmarks/train_default.py --world {world} --objective robust), or use "
-            "--method reconstruct"
+            f"no learned model of robust success ships for the {world} world yet: give one (plan --model FILE; "
+            f"train it: python benchmarks/train_default.py --world {world} --objective robust --data DIR "
+            "--out DIR), or use the reconstruct method"
         )
     model = load_model(path)
     check_objective(model.objective, "robust")
@@ -418,6 +447,7 @@ def plan_with_network(
     segmentation = segment_object(capture.depth_m, capture.camera, labeler)
     if not segmentation.mask.any():
         raise CaptureError(capture.source or Path("capture"), "no object stands above the table plane")
+    check_overhead(capture, segmentation.plane)
     gripper = sim_config.gripper
     labels = label_image(capture.depth_m, capture.camera, gripper.max_opening, gripper.pad_size, labeler)
     if not labels.candidates:
@@ -427,7 +457,7 @@ def plan_with_network(
     judged = f"network ({config.model_path or 'shipped'}; trained in the {model.world} world for {model.objective})"
     grasps = []
     for rect, probability, origin in found:
-        centre, approach, axis, opening = rect_pose(rect, capture, segmentation.plane, sim_config.trial)
+        centre, approach, axis, opening = rect_pose(rect, capture, segmentation, sim_config.trial, gripper)
         camera_pose = GraspPose(_tuple(centre), _tuple(approach), _tuple(axis), opening)
         robot = None if extrinsics is None else camera_pose.transformed(extrinsics)
         source = f"network search from candidate {origin}"

@@ -87,12 +87,6 @@ class Reconstruction:
         """Area of the footprint, square metres (cells covered times their area)."""
         return float((self.heights > 0).sum()) * self.cell_m**2
 
-    def write(self, path: Path) -> Path:
-        """The solid as a mesh file (``.obj``, metres, table frame) that any command accepts as an object."""
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self.mesh.export(path)
-        return path
-
 
 def table_frame(plane: np.ndarray, points: np.ndarray) -> np.ndarray:
     """4×4 camera-from-table transform: origin where the points' centroid projects onto the table ``plane``
@@ -144,7 +138,7 @@ def solid_from_heights(
     padded = np.pad(occupied, 1)
     mesh = trimesh.voxel.ops.matrix_to_marching_cubes(padded)
     scale = np.array([config.cell_m, config.cell_m, config.layer_m])
-    vertices = (np.asarray(mesh.vertices) - 1.0 + 0.5) * scale  # back from the padding, onto cell centres
+    vertices = (np.asarray(mesh.vertices) - 1.0 + 0.5) * scale  # back from the padding; cell faces on cell edges
     vertices[:, :2] += origin_xy
     vertices[:, 2] -= vertices[:, 2].min()
     solid = trimesh.Trimesh(vertices, mesh.faces, process=True)

@@ -11,7 +11,8 @@ At most ``workers`` plans run at once and ``queue`` more wait; a request beyond 
 503 and ``Retry-After``. A body larger than ``max_request_bytes`` is refused with 413 before it is read in full.
 Every error is a JSON object with one line, ``{"error": "…"}``: 400 for a bad request or capture, 413, 422 when
 the capture holds nothing to grasp (:class:`~grasprefine.planning.PlanError`), 503 when busy, 500 (the
-traceback goes to the server's log, never to the client). No request names a file on the server.
+traceback goes to the server's log, never to the client), 404 and 405 for other paths and methods. A request
+whose client left while it waited is not planned (499). No request names a file on the server.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, ConfigDict, Field
+from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from grasprefine import __version__
@@ -87,7 +89,8 @@ def error(status: int, message: str, headers: dict[str, str] | None = None) -> J
 
 class BodyLimit:
     """ASGI middleware refusing request bodies above ``limit`` bytes with 413: at once when the declared
-    ``Content-Length`` exceeds it, else as soon as the bytes received do."""
+    ``Content-Length`` exceeds it, else as soon as the bytes received do (a chunked body is read here, up to the
+    limit, and handed on whole)."""
 
     def __init__(self, app: ASGIApp, limit: int) -> None:
         self.app, self.limit = app, limit
@@ -102,25 +105,28 @@ class BodyLimit:
                 scope, receive, send
             )
             return
-        received = 0
-
-        async def limited() -> Message:
-            nonlocal received
+        chunks, received = [], 0
+        while True:
             message = await receive()
-            if message["type"] == "http.request":
-                received += len(message.get("body", b""))
-                if received > self.limit:
-                    raise _BodyTooLargeError
-            return message
+            if message["type"] == "http.disconnect":
+                return  # the client is gone: nothing to answer
+            chunks.append(message.get("body", b""))
+            received += len(chunks[-1])
+            if received > self.limit:
+                await error(413, f"request body exceeds the limit of {self.limit} bytes")(scope, receive, send)
+                return
+            if not message.get("more_body", False):
+                break
+        body, handed = b"".join(chunks), False
 
-        try:
-            await self.app(scope, limited, send)
-        except _BodyTooLargeError:
-            await error(413, f"request body exceeds the limit of {self.limit} bytes")(scope, receive, send)
+        async def replay() -> Message:
+            nonlocal handed
+            if handed:
+                return await receive()  # after the body: the disconnect, when it comes
+            handed = True
+            return {"type": "http.request", "body": body, "more_body": False}
 
-
-class _BodyTooLargeError(Exception):
-    """A streamed body passed the limit."""
+        await self.app(scope, replay, send)
 
 
 def make_app(config: ServiceConfig | None = None) -> FastAPI:
@@ -140,6 +146,10 @@ def make_app(config: ServiceConfig | None = None) -> FastAPI:
         where = ".".join(str(part) for part in first.get("loc", ()) if part != "body")
         return error(400, f"{where}: {first.get('msg')}" if where else str(first.get("msg")))
 
+    @app.exception_handler(StarletteHTTPException)
+    async def http_error(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+        return error(exc.status_code, str(exc.detail), getattr(exc, "headers", None))
+
     @app.exception_handler(Exception)
     async def internal(_: Request, exc: Exception) -> JSONResponse:
         log.exception("plan failed", exc_info=exc)
@@ -151,30 +161,37 @@ def make_app(config: ServiceConfig | None = None) -> FastAPI:
         return {"status": "ok", **state, "workers": config.workers, "queue": config.queue, "version": __version__}
 
     @app.post("/plan", responses={400: {}, 413: {}, 422: {}, 503: {}})
-    async def plan(body: PlanRequest) -> Any:
+    async def plan(body: PlanRequest, request: Request) -> Any:
         """Plan one capture: the document of ``grasprefine plan --json`` (less file names)."""
         if state["running"] + state["waiting"] >= config.workers + config.queue:
             busy = f"busy: {state['running']} plans running and {state['waiting']} waiting; try again shortly"
             return error(503, busy, {"Retry-After": "5"})
-        try:
-            capture, plan_config, sim_config, extrinsics = _parse(body, config)
-        except (CaptureError, ValueError) as exc:
-            return error(400, str(exc))
         state["waiting"] += 1
+        started = False
         try:
+            try:
+                capture, plan_config, sim_config, extrinsics = await anyio.to_thread.run_sync(_parse, body, config)
+            except (CaptureError, ValueError) as exc:
+                return error(400, str(exc))
             async with limiter:
                 state["waiting"] -= 1
+                started = True
                 state["running"] += 1
                 try:
+                    if await request.is_disconnected():  # gave up while waiting: its worker goes to the next
+                        return error(499, "the client disconnected before its plan started")
                     result = await anyio.to_thread.run_sync(
                         lambda: plan_capture(capture, plan_config, sim_config, extrinsics)
                     )
+                except CaptureError as exc:
+                    return error(400, str(exc))
+                except PlanError as exc:
+                    return error(422, str(exc))
                 finally:
                     state["running"] -= 1
-        except (CaptureError, ValueError) as exc:
-            return error(400, str(exc))
-        except PlanError as exc:
-            return error(422, str(exc))
+        finally:
+            if not started:  # refused, or cancelled, before a worker took it
+                state["waiting"] -= 1
         document = result.to_dict()
         if document["reconstruction"] is not None:
             document["reconstruction"].pop("mesh", None)
