@@ -84,7 +84,7 @@ def decompose_cached(
     with _progress(f"{name}: convex decomposition (CoACD, {len(mesh.faces)} faces; once, cached in {path.parent})"):
         pieces = _decompose(mesh, config)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
+    tmp = path.with_suffix(f".{os.getpid()}.{threading.get_ident()}.tmp.npz")  # threads of one process too
     np.savez_compressed(tmp, **{f"piece_{i}": p for i, p in enumerate(pieces)})
     tmp.replace(path)
     return pieces
