@@ -43,7 +43,9 @@ def plan(
         Path | None,
         typer.Option(help="4×4 camera-to-robot transform (JSON, metres): grasps also in the robot's frame."),
     ] = None,
-    method: Annotated[str, typer.Option(help=f"How grasps are judged: {choices(METHODS)}")] = "reconstruct",
+    method: Annotated[
+        str, typer.Option(help=f"How grasps are judged: {choices({n: m.description for n, m in METHODS.items()})}")
+    ] = "reconstruct",
     refiner: Annotated[
         str, typer.Option(help=f"Refiner of the best candidate when it is not a robust success: {names_of(REFINERS)}.")
     ] = PlanConfig.refiner,

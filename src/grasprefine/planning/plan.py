@@ -40,12 +40,6 @@ from grasprefine.sim.engine import Engine
 from grasprefine.sim.engines import make_engine
 from grasprefine.types import GraspRect, GraspRefineError, WorldGrasp
 
-METHODS = {
-    "reconstruct": "a 2.5D model of the object from the capture, robust refinement in simulation on it",
-    "network": "the learned model of the world's robust success on crops of the capture, no simulation",
-}
-"""The ways ``plan`` judges a grasp, with what each means."""
-
 RECONSTRUCTION_DECOMPOSITION = DecompositionConfig(max_convex_hull=8, resolution=1000, mcts_iterations=20)
 """CoACD settings for a reconstructed solid: a fifth of the default's search and at most 8 pieces. On urdfs:3's
 reconstruction, side by side: the defaults give 8 pieces whose hulls exceed the solid's volume by 4.3 % in 23 s,
@@ -313,6 +307,29 @@ def _write_atomically(path: Path, content: bytes) -> None:
     temporary.replace(path)
 
 
+@dataclass(frozen=True)
+class PlanInputs:
+    """What a method of :data:`METHODS` plans from.
+
+    Attributes:
+        capture: the depth capture.
+        config: the planner's settings.
+        sim_config: the world and gripper the grasps are for.
+        extrinsics: the 4×4 camera-to-robot transform, metres (None: no robot frame).
+        labeler: the labeller's settings.
+        say: where progress lines go.
+        cache_dir: where reconstructions and decompositions are kept (None: the default cache).
+    """
+
+    capture: Capture
+    config: PlanConfig
+    sim_config: SimConfig
+    extrinsics: np.ndarray | None
+    labeler: LabelerConfig
+    say: Callable[[str], None]
+    cache_dir: Path | None
+
+
 def plan_capture(
     capture: Capture,
     config: PlanConfig | None = None,
@@ -322,24 +339,39 @@ def plan_capture(
     progress: Callable[[str], None] | None = None,
     cache_dir: Path | None = None,
 ) -> Plan:
-    """Plan ``capture`` (module docstring) in the world and with the gripper of ``sim_config`` (default: the
-    realistic world, the default gripper); ``extrinsics`` is the 4×4 camera-to-robot transform, metres.
+    """Plan ``capture`` with the method ``config.method`` (:data:`METHODS`) in the world and with the gripper of
+    ``sim_config`` (default: the realistic world, the default gripper); ``extrinsics`` is the 4×4
+    camera-to-robot transform, metres.
 
     Raises:
-        CaptureError: no object stands above the table in the capture.
-        PlanError: the reconstruction exceeds the gripper, or the labeller finds no candidate on it.
+        CaptureError: no object stands above the table in the capture (or the method cannot use the view).
+        PlanError: nothing to plan: the object exceeds the gripper, the labeller finds no candidate, no model.
     """
     config = config or PlanConfig()
-    say = progress or (lambda _: None)
-    if config.method == "network":
-        return plan_with_network(capture, config, sim_config or SimConfig(world="realistic"), extrinsics, labeler)
+    inputs = PlanInputs(
+        capture,
+        config,
+        sim_config or SimConfig(world="realistic"),
+        extrinsics,
+        labeler or LabelerConfig(),
+        progress or (lambda _: None),
+        cache_dir,
+    )
+    return METHODS[config.method].plan(inputs)
+
+
+def plan_with_reconstruction(inputs: PlanInputs) -> Plan:
+    """``reconstruct`` (module docstring)."""
+    capture, config, extrinsics, labeler, say, cache_dir = (
+        inputs.capture, inputs.config, inputs.extrinsics, inputs.labeler, inputs.say, inputs.cache_dir
+    )  # fmt: skip
     seconds: dict[str, float] = {}
     started = time.perf_counter()
     say("reconstructing the object from the capture")
     rec = reconstruct(capture, labeler, config.reconstruction)
     path = write_object(rec, config, cache_dir)
     seconds["reconstruct"] = time.perf_counter() - started
-    base = sim_config or SimConfig(world="realistic")
+    base = inputs.sim_config
     sim_config = replace(base, scene=replace(base.scene, drop_pose="as_loaded"))  # it must rest as it was seen
     objects = ObjectConfig(
         materials=sim_config.settings.materials, decomposition=config.decomposition, cache_dir=cache_dir
@@ -423,19 +455,16 @@ def network_model(config: PlanConfig, world: str) -> SavedModel:
     return model
 
 
-def plan_with_network(
-    capture: Capture,
-    config: PlanConfig,
-    sim_config: SimConfig,
-    extrinsics: np.ndarray | None,
-    labeler: LabelerConfig | None,
-) -> Plan:
-    """Plan ``capture`` with the network as the only judge (:mod:`.network`); no simulation.
+def plan_with_network(inputs: PlanInputs) -> Plan:
+    """``network``: the network as the only judge (:mod:`.network`); no simulation.
 
     Raises:
-        CaptureError: no object stands above the table in the capture.
+        CaptureError: no object stands above the table in the capture, or it is not seen from above.
         PlanError: no model for the world, or the labeller finds no candidate on the capture.
     """
+    capture, config, sim_config, extrinsics, labeler = (
+        inputs.capture, inputs.config, inputs.sim_config, inputs.extrinsics, inputs.labeler
+    )  # fmt: skip
     from grasprefine.agents.learned import check_physics
     from grasprefine.labeling.labeler import label_image
     from grasprefine.labeling.segment import segment_object
@@ -443,7 +472,6 @@ def plan_with_network(
     started = time.perf_counter()
     model = network_model(config, sim_config.world)
     check_physics(model.settings_digest, sim_config.digest)
-    labeler = labeler or LabelerConfig()
     segmentation = segment_object(capture.depth_m, capture.camera, labeler)
     if not segmentation.mask.any():
         raise CaptureError(capture.source or Path("capture"), "no object stands above the table plane")
@@ -465,3 +493,22 @@ def plan_with_network(
     seconds = {"total": time.perf_counter() - started}
     assumed = ("p is the network's prediction from the capture's crop, not a simulated estimate",)
     return Plan(config.method, sim_config.world, tuple(grasps), len(labels.candidates), None, assumed, seconds)
+
+
+@dataclass(frozen=True)
+class PlanMethod:
+    """One way of judging grasps: what it means and the function that plans with it."""
+
+    description: str
+    plan: Callable[[PlanInputs], Plan]
+
+
+METHODS: dict[str, PlanMethod] = {
+    "reconstruct": PlanMethod(
+        "a 2.5D model of the object from the capture, robust refinement in simulation on it", plan_with_reconstruction
+    ),
+    "network": PlanMethod(
+        "the learned model of the world's robust success on crops of the capture, no simulation", plan_with_network
+    ),
+}
+"""The ways ``plan`` judges a grasp: the one registry a new method is added to."""
