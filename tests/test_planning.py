@@ -17,7 +17,7 @@ from grasprefine.planning import ReconstructionConfig, reconstruct
 from grasprefine.planning.plan import GraspPose, capture_rect
 from grasprefine.sensing import DepthSensorConfig, apply_depth_sensor
 from grasprefine.sim import GraspSimulator
-from grasprefine.types import WorldGrasp
+from grasprefine.types import GraspRect, WorldGrasp
 
 LOOKING_DOWN = np.array([[1, 0, 0, 0], [0, -1, 0, 0], [0, 0, -1, 0.7], [0, 0, 0, 1]], dtype=float)
 """Camera-to-world pose of the overhead camera 0.7 m above the table (OpenCV axes)."""
@@ -190,7 +190,7 @@ def test_plan_returns_grasps_that_hold_the_true_object(box_capture):
 @pytest.mark.parametrize(
     ("option", "value", "message"),
     [
-        ("--method", "magic", "--method 'magic': choose one of reconstruct, network"),
+        ("--method", "magic", "--method 'magic': choose one of reconstruct, network, both"),
         ("--extrinsics", "{folder}/missing.json", "{folder}/missing.json: no such extrinsics file"),
         ("--depth", "{folder}/table.npy", "{folder}/table.npy: no object stands above the table plane"),
     ],
@@ -248,3 +248,35 @@ def test_the_network_method_judges_on_the_capture_alone(box_capture):
         assert grasp.camera.centre_m[2] == pytest.approx(0.7 - 0.03 + sim.config.trial.grasp_depth, abs=0.002)
         assert grasp.camera.approach == pytest.approx((0.0, 0.0, 1.0), abs=1e-3)
         assert grasp.camera.opening_m == pytest.approx(grasp.rect.w * 0.67 / sim.camera.fx, rel=0.01)
+
+
+def test_a_rectangle_of_the_reconstruction_goes_to_the_capture_and_back(box_capture, tmp_path):
+    """sim_rect undoes capture_pose: the reconstruction's rectangle, handed to the capture and mapped back."""
+    from grasprefine.labeling import LabelerConfig
+    from grasprefine.planning.plan import PlanConfig, PlanInputs, capture_pose, reconstructed, sim_rect
+    from grasprefine.sim import SimConfig
+
+    sim, _ = box_capture
+    inputs = PlanInputs(overhead_capture(sim), PlanConfig(), SimConfig(), None, LabelerConfig(), print, tmp_path)
+    solid = reconstructed(inputs, {})
+    for rect in (GraspRect(310.0, 236.0, 20.0, 60.0), GraspRect(330.0, 244.0, -75.0, 50.0)):
+        world = solid.sim.to_world(rect)
+        pose = capture_pose(world, solid.sim, solid.reconstruction)
+        back = sim_rect(pose, solid, world.surface_height - world.position[2])
+        assert back.as_tuple() == pytest.approx(rect.as_tuple(), abs=1e-6)
+
+
+def test_both_judges_the_networks_proposals_on_the_reconstruction(box_capture):
+    from grasprefine.learning.model import default_model_path
+    from grasprefine.planning import PlanConfig, plan_capture
+    from grasprefine.sim import SimConfig
+
+    sim, _ = box_capture
+    config = PlanConfig(method="both", model_path=default_model_path(), top=1, budget=0)
+    with pytest.warns(UserWarning):  # the shipped model learned the paper objective
+        plan = plan_capture(overhead_capture(sim), config, SimConfig())
+    assert plan.method == "both" and plan.reconstruction is not None and len(plan.grasps) == 1
+    grasp = plan.grasps[0]
+    assert grasp.judged_by == "simulation on the reconstruction" and grasp.samples >= 10
+    assert grasp.source.startswith("network search from candidate")
+    assert "network" in plan.seconds and grasp.p >= 0.9

@@ -36,12 +36,14 @@ class NetworkSearchConfig:
         min_separation_px: kept grasps' centres are at least this far apart unless their angles differ by more
             than ``min_separation_deg``.
         min_separation_deg: see ``min_separation_px``.
+        verified: the best proposals ``both`` judges on the reconstruction, in the network's order.
     """
 
     proposals: int = 64
     std: tuple[float, float, float, float] = (4.0, 4.0, 10.0, 4.0)
     min_separation_px: float = 6.0
     min_separation_deg: float = 30.0
+    verified: int = 8
 
 
 def overhead_camera(capture: Capture, plane: np.ndarray) -> CameraModel:
@@ -113,10 +115,10 @@ def check_overhead(capture: Capture, plane: np.ndarray) -> None:
 
 def rect_pose(
     rect: GraspRect, capture: Capture, segmentation: Segmentation, trial: TrialConfig, gripper: GripperConfig
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
     """A capture rectangle's grasp in the camera frame as the image→world mapping of the simulated worlds makes
-    it (:func:`~grasprefine.sim.mapping.image_to_world`): (fingertips' centre, approach, closing axis, opening),
-    metres.
+    it (:func:`~grasprefine.sim.mapping.image_to_world`): (fingertips' centre, approach, closing axis, opening,
+    the surface's height above the fingertips), metres.
 
     The surface is the object's highest point under the jaws' footprint (``w`` × the pad width), seen along the
     rectangle's centre ray; the fingertips go ``trial.grasp_depth`` below it along the table's normal, never
@@ -136,4 +138,4 @@ def rect_pose(
     direction = np.array([math.cos(theta), -math.sin(theta), 0.0])  # counter-clockwise on screen
     axis = direction - (direction @ normal) * normal
     opening = min(rect.w * depth / camera.fx, gripper.max_opening)
-    return centre, -normal, axis / np.linalg.norm(axis), opening
+    return centre, -normal, axis / np.linalg.norm(axis), opening, height - tip

@@ -1,12 +1,16 @@
 """From one overhead capture to ranked grasps an arm can execute, with no model of the object.
 
-``reconstruct`` (the one method so far): the capture becomes a 2.5D solid (:mod:`.reconstruct`); that solid is
-dropped, as it was seen, into the chosen world; the labeller's candidates on its overhead image are judged by the
-robust objective in the labeller's order (each a sequential estimate over the uncertainty model's samples) until
-``top`` of them are robust successes; when none is, the best one is refined (CEM by default) and verified on
-fresh samples. Every grasp is then mapped back
-into the capture: its rectangle in the capture's pixels, its pose in the camera frame, and in the robot's frame
-when the camera-to-robot transform is given.
+Three methods (:data:`METHODS`):
+
+* ``reconstruct``: the capture becomes a 2.5D solid (:mod:`.reconstruct`), dropped, as it was seen, into the
+  chosen world; the labeller's candidates on its overhead image are judged by the robust objective in the
+  labeller's order (each a sequential estimate over the uncertainty model's samples) until ``top`` of them are
+  robust successes; when none is, the best one is refined (CEM by default) and verified on fresh samples;
+* ``network``: the learned model of robust success judges grasps on crops of the capture (:mod:`.network`);
+* ``both``: the network's best proposals, judged on the reconstruction as ``reconstruct`` judges candidates.
+
+Every grasp is mapped back into the capture: its rectangle in the capture's pixels, its pose in the camera
+frame, and in the robot's frame when the camera-to-robot transform is given.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ import numpy as np
 
 from grasprefine.agents import make_refiner, run_refiner
 from grasprefine.evaluation import label_simulator_image
+from grasprefine.geometry import world_to_pixel
 from grasprefine.labeling.capture import Capture, CaptureError
 from grasprefine.labeling.config import LabelerConfig
 from grasprefine.learning.model import SavedModel
@@ -62,8 +67,8 @@ class PlanConfig:
         mass_kg: the object's mass when the user knows it (weighed), kilograms; None: the world's default
             density times the reconstruction's volume (which the filled hidden side overestimates).
         friction: the object's sliding friction when known; None: the world's default material's.
-        model_path: the learned model of ``network`` (None: the one shipped for the world and the robust
-            objective).
+        model_path: the learned model of ``network`` and ``both`` (None: the one shipped for the world and the
+            robust objective).
         network: the network's search around the labeller's candidates.
         top: grasps returned, best first; candidates are judged until this many are robust successes.
         seed: seed of the sensor noise, the uncertainty samples and the refiner.
@@ -360,24 +365,41 @@ def plan_capture(
     return METHODS[config.method].plan(inputs)
 
 
-def plan_with_reconstruction(inputs: PlanInputs) -> Plan:
-    """``reconstruct`` (module docstring)."""
-    capture, config, extrinsics, labeler, say, cache_dir = (
-        inputs.capture, inputs.config, inputs.extrinsics, inputs.labeler, inputs.say, inputs.cache_dir
-    )  # fmt: skip
-    seconds: dict[str, float] = {}
-    started = time.perf_counter()
-    say("reconstructing the object from the capture")
-    rec = reconstruct(capture, labeler, config.reconstruction)
-    path = write_object(rec, config, cache_dir)
-    seconds["reconstruct"] = time.perf_counter() - started
+@dataclass(frozen=True)
+class Reconstructed:
+    """A capture's reconstruction settled in its world, ready for grasp trials.
+
+    Attributes:
+        reconstruction: the solid and where it stands in the capture.
+        sim: the engine holding it, dropped as seen.
+        path: its mesh file.
+    """
+
+    reconstruction: Reconstruction
+    sim: Engine
+    path: Path
+
+
+def reconstructed(inputs: PlanInputs, seconds: dict[str, float]) -> Reconstructed:
+    """The capture's solid, written, decomposed and settled in the world of ``inputs`` (stage times added to
+    ``seconds``).
+
+    Raises:
+        CaptureError: no object stands above the table.
+        PlanError: the solid cannot be simulated, or it exceeds the gripper.
+    """
+    config = inputs.config
+    began = time.perf_counter()
+    inputs.say("reconstructing the object from the capture")
+    rec = reconstruct(inputs.capture, inputs.labeler, config.reconstruction)
+    path = write_object(rec, config, inputs.cache_dir)
+    seconds["reconstruct"] = time.perf_counter() - began
+    began = time.perf_counter()
     base = inputs.sim_config
     sim_config = replace(base, scene=replace(base.scene, drop_pose="as_loaded"))  # it must rest as it was seen
     objects = ObjectConfig(
-        materials=sim_config.settings.materials, decomposition=config.decomposition, cache_dir=cache_dir
+        materials=sim_config.settings.materials, decomposition=config.decomposition, cache_dir=inputs.cache_dir
     )
-    objective = make_objective("robust", config.robust)
-    began = time.perf_counter()
     try:
         sim = make_engine(str(path), sim_config, objects)
     except GraspRefineError as error:
@@ -387,23 +409,30 @@ def plan_with_reconstruction(inputs: PlanInputs) -> Plan:
             f"the object is {sim.min_width_m * 1000:.0f} mm wide in every direction, wider than the gripper's "
             f"{sim_config.gripper.max_opening * 1000:.0f} mm"
         )
-    labels = label_simulator_image(sim, labeler, seed=config.seed)
     seconds["setup"] = time.perf_counter() - began
-    if not labels.candidates:
-        raise PlanError(f"the labeller finds no candidate on the reconstruction ({labels.reason})")
-    say(f"judging up to {len(labels.candidates)} candidates on the reconstruction")
+    return Reconstructed(rec, sim, path)
+
+
+def judge_on_reconstruction(
+    inputs: PlanInputs, solid: Reconstructed, proposals: list[tuple[GraspRect, str]], seconds: dict[str, float]
+) -> Plan:
+    """Judge ``proposals`` (rectangles in the solid's overhead image, with where each came from) by robust
+    estimates in their order until ``top`` are robust successes, refine the best when none is, and hand the
+    best ``top`` back in the capture's frames."""
+    config, sim, rec = inputs.config, solid.sim, solid.reconstruction
+    objective = make_objective("robust", config.robust)
+    inputs.say(f"judging up to {len(proposals)} grasps on the reconstruction")
     began = time.perf_counter()
     found: list[tuple[RobustEstimate, str]] = []
-    for index, candidate in enumerate(labels.candidates):  # the labeller's order, until enough succeed
-        estimate = estimate_robust(sim, candidate.rect, config.robust, config.seed, workers=config.workers)
-        found.append((estimate, f"candidate {index}"))
+    for rect, source in proposals:
+        found.append((estimate_robust(sim, rect, config.robust, config.seed, workers=config.workers), source))
         if sum(e.success for e, _ in found) >= config.top:
             break
     seconds["robust"] = time.perf_counter() - began
     found.sort(key=lambda pair: _rank(pair[0]), reverse=True)
     best, best_source = found[0]
     if not best.success and config.budget > 0:
-        say(f"refining {best_source} with {config.refiner} ({config.budget} samples at most)")
+        inputs.say(f"refining {best_source} with {config.refiner} ({config.budget} samples at most)")
         began = time.perf_counter()
         session = RefinementSession(sim, best.rect, objective, seed=config.seed, budget=config.budget)
         result = run_refiner(make_refiner(config.refiner), session, seed=config.seed)
@@ -414,10 +443,10 @@ def plan_with_reconstruction(inputs: PlanInputs) -> Plan:
     grasps = []
     for estimate, source in found[: config.top]:
         camera_pose = capture_pose(estimate.world, sim, rec)
-        robot = None if extrinsics is None else camera_pose.transformed(extrinsics)
-        rect = capture_rect(camera_pose, capture, max(estimate.world.surface_height - estimate.world.position[2], 0))
+        robot = None if inputs.extrinsics is None else camera_pose.transformed(inputs.extrinsics)
+        lift = max(estimate.world.surface_height - estimate.world.position[2], 0.0)
+        rect = capture_rect(camera_pose, inputs.capture, lift)
         grasps.append(PlannedGrasp.simulated(rect, camera_pose, robot, estimate, source))
-    seconds["total"] = time.perf_counter() - started
     figures = {
         "height_m": round(rec.height_m, 4),
         "footprint_cm2": round(rec.footprint_m2 * 1e4, 2),
@@ -426,11 +455,60 @@ def plan_with_reconstruction(inputs: PlanInputs) -> Plan:
         "friction": round(sim.object_material.friction, 3),
         "given": sorted(k for k in ("mass_kg", "friction") if getattr(config, k) is not None),
         "pieces": len(sim.object.pieces),
-        "mesh": str(path),
+        "mesh": str(solid.path),
     }
-    return Plan(
-        config.method, sim_config.world, tuple(grasps), len(labels.candidates), figures, assumptions(config), seconds
-    )
+    world = inputs.sim_config.world
+    return Plan(config.method, world, tuple(grasps), len(proposals), figures, assumptions(config), seconds)
+
+
+def plan_with_reconstruction(inputs: PlanInputs) -> Plan:
+    """``reconstruct`` (module docstring): the labeller's candidates on the solid's own overhead image.
+
+    Raises:
+        CaptureError: no object stands above the table.
+        PlanError: the solid cannot be simulated, exceeds the gripper, or has no candidate.
+    """
+    started, seconds = time.perf_counter(), {}
+    solid = reconstructed(inputs, seconds)
+    labels = label_simulator_image(solid.sim, inputs.labeler, seed=inputs.config.seed)
+    if not labels.candidates:
+        raise PlanError(f"the labeller finds no candidate on the reconstruction ({labels.reason})")
+    proposals = [(c.rect, f"candidate {i}") for i, c in enumerate(labels.candidates)]
+    plan = judge_on_reconstruction(inputs, solid, proposals, seconds)
+    seconds["total"] = time.perf_counter() - started
+    return plan
+
+
+def plan_with_both(inputs: PlanInputs) -> Plan:
+    """``both``: the network's best proposals on the capture (:func:`network_proposals`), mapped onto the
+    reconstruction and judged there by robust estimates in the network's order.
+
+    Raises:
+        CaptureError, PlanError: as :func:`plan_with_network` and :func:`plan_with_reconstruction`.
+    """
+    started, seconds = time.perf_counter(), {}
+    proposed = network_proposals(inputs, inputs.config.network.verified)
+    seconds["network"] = time.perf_counter() - started
+    solid = reconstructed(inputs, seconds)
+    proposals = [(sim_rect(grasp.camera, solid, lift), grasp.source) for grasp, lift in proposed]
+    plan = judge_on_reconstruction(inputs, solid, proposals, seconds)
+    seconds["total"] = time.perf_counter() - started
+    return plan
+
+
+def sim_rect(pose: GraspPose, solid: Reconstructed, lift_m: float) -> GraspRect:
+    """A camera-frame grasp as a rectangle of the reconstruction's overhead image in the simulation: through the
+    table frame and the solid's resting pose; drawn at the surface ``lift_m`` above the fingertips."""
+    sim, rec = solid.sim, solid.reconstruction
+    rest = _quaternion_matrix(solid.sim.settle.quaternion)
+    sim_from_table = np.eye(4)
+    sim_from_table[:3, :3] = rest
+    sim_from_table[:3, 3] = np.asarray(sim.settle.position)
+    in_sim = pose.transformed(sim_from_table @ np.linalg.inv(rec.camera_from_table))
+    surface = np.asarray(in_sim.centre_m) - lift_m * np.asarray(in_sim.approach)
+    u, v, depth = world_to_pixel(sim.camera, surface)
+    theta = math.degrees(math.atan2(in_sim.closing_axis[1], in_sim.closing_axis[0]))
+    return GraspRect(u, v, (theta + 90.0) % 180.0 - 90.0, in_sim.opening_m * sim.camera.fx / depth)
 
 
 def network_model(config: PlanConfig, world: str) -> SavedModel:
@@ -455,44 +533,54 @@ def network_model(config: PlanConfig, world: str) -> SavedModel:
     return model
 
 
-def plan_with_network(inputs: PlanInputs) -> Plan:
-    """``network``: the network as the only judge (:mod:`.network`); no simulation.
+def network_proposals(inputs: PlanInputs, count: int) -> list[tuple[PlannedGrasp, float]]:
+    """The network's ``count`` best distinct grasps on the capture (:mod:`.network`), best first, each with the
+    height of the surface its jaws close on above its fingertips, metres.
 
     Raises:
         CaptureError: no object stands above the table in the capture, or it is not seen from above.
         PlanError: no model for the world, or the labeller finds no candidate on the capture.
     """
-    capture, config, sim_config, extrinsics, labeler = (
-        inputs.capture, inputs.config, inputs.sim_config, inputs.extrinsics, inputs.labeler
-    )  # fmt: skip
     from grasprefine.agents.learned import check_physics
     from grasprefine.labeling.labeler import label_image
     from grasprefine.labeling.segment import segment_object
 
-    started = time.perf_counter()
+    capture, config, sim_config = inputs.capture, inputs.config, inputs.sim_config
     model = network_model(config, sim_config.world)
     check_physics(model.settings_digest, sim_config.digest)
-    segmentation = segment_object(capture.depth_m, capture.camera, labeler)
+    segmentation = segment_object(capture.depth_m, capture.camera, inputs.labeler)
     if not segmentation.mask.any():
         raise CaptureError(capture.source or Path("capture"), "no object stands above the table plane")
     check_overhead(capture, segmentation.plane)
     gripper = sim_config.gripper
-    labels = label_image(capture.depth_m, capture.camera, gripper.max_opening, gripper.pad_size, labeler)
+    labels = label_image(capture.depth_m, capture.camera, gripper.max_opening, gripper.pad_size, inputs.labeler)
     if not labels.candidates:
         raise PlanError(f"the labeller finds no candidate on the capture ({labels.reason})")
     rng = np.random.default_rng(config.seed)
-    found = network_search(capture, segmentation.plane, labels.candidates, model, config.top, config.network, rng)
+    found = network_search(capture, segmentation.plane, labels.candidates, model, count, config.network, rng)
     judged = f"network ({config.model_path or 'shipped'}; trained in the {model.world} world for {model.objective})"
     grasps = []
     for rect, probability, origin in found:
-        centre, approach, axis, opening = rect_pose(rect, capture, segmentation, sim_config.trial, gripper)
+        centre, approach, axis, opening, lift = rect_pose(rect, capture, segmentation, sim_config.trial, gripper)
         camera_pose = GraspPose(_tuple(centre), _tuple(approach), _tuple(axis), opening)
-        robot = None if extrinsics is None else camera_pose.transformed(extrinsics)
+        robot = None if inputs.extrinsics is None else camera_pose.transformed(inputs.extrinsics)
         source = f"network search from candidate {origin}"
-        grasps.append(PlannedGrasp(rect, camera_pose, robot, probability, None, 0, None, judged, source))
+        grasps.append((PlannedGrasp(rect, camera_pose, robot, probability, None, 0, None, judged, source), lift))
+    return grasps
+
+
+def plan_with_network(inputs: PlanInputs) -> Plan:
+    """``network``: the network as the only judge (:mod:`.network`); no simulation.
+
+    Raises:
+        CaptureError, PlanError: as :func:`network_proposals`.
+    """
+    started = time.perf_counter()
+    grasps = [grasp for grasp, _ in network_proposals(inputs, inputs.config.top)]
     seconds = {"total": time.perf_counter() - started}
     assumed = ("p is the network's prediction from the capture's crop, not a simulated estimate",)
-    return Plan(config.method, sim_config.world, tuple(grasps), len(labels.candidates), None, assumed, seconds)
+    config = inputs.config
+    return Plan(config.method, inputs.sim_config.world, tuple(grasps), len(grasps), None, assumed, seconds)
 
 
 @dataclass(frozen=True)
@@ -509,6 +597,9 @@ METHODS: dict[str, PlanMethod] = {
     ),
     "network": PlanMethod(
         "the learned model of the world's robust success on crops of the capture, no simulation", plan_with_network
+    ),
+    "both": PlanMethod(
+        "the network's best proposals, judged by robust estimates on the reconstruction", plan_with_both
     ),
 }
 """The ways ``plan`` judges a grasp: the one registry a new method is added to."""
