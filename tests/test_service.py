@@ -33,8 +33,8 @@ def free_port() -> int:
 
 @pytest.fixture(scope="module")
 def service():
-    """The service on a free loopback port: one worker, no queue, a 1 MiB body limit, the paper world."""
-    config = ServiceConfig(workers=1, queue=0, max_request_bytes=1024 * 1024, sim=SimConfig())
+    """The service on a free loopback port: one plan at a time, no queue, a 1 MiB body limit, the paper world."""
+    config = ServiceConfig(threads=1, queue=0, max_request_bytes=1024 * 1024, sim=SimConfig())
     port = free_port()
     server = uvicorn.Server(uvicorn.Config(make_app(config), host="127.0.0.1", port=port, log_level="error"))
     thread = threading.Thread(target=server.run, daemon=True)
@@ -80,7 +80,7 @@ def assert_up_and_planning(url: str, request: dict) -> None:
 def test_health_and_schema(service):
     url, _ = service
     health = httpx.get(f"{url}/health", timeout=10).json()
-    assert health["status"] == "ok" and health["workers"] == 1 and health["queue"] == 0
+    assert health["status"] == "ok" and health["threads"] == 1 and health["queue"] == 0
     assert set(health) == readme_keys()["serve"].keys
     schema = httpx.get(f"{url}/openapi.json", timeout=10).json()
     assert "/plan" in schema["paths"] and "/health" in schema["paths"]
@@ -103,7 +103,7 @@ def test_concurrent_clients_beyond_capacity_are_told_busy_and_the_rest_answered(
     with ThreadPoolExecutor(4) as pool:
         answers = list(pool.map(lambda _: post(url, box_request), range(4)))
     codes = sorted(a.status_code for a in answers)
-    assert set(codes) <= {200, 503} and 200 in codes and 503 in codes  # one worker, no queue
+    assert set(codes) <= {200, 503} and 200 in codes and 503 in codes  # one plan at a time, no queue
     for busy in (a for a in answers if a.status_code == 503):
         assert busy.json()["error"].startswith("busy:") and busy.headers["Retry-After"] == "5"
     assert_up_and_planning(url, box_request)
@@ -172,7 +172,7 @@ def test_a_client_that_disconnects_mid_request_leaves_the_service_up(service, bo
         raw.sendall(head.encode() + b"\r\n\r\n" + body)  # a whole request, gone before its plan is answered
         time.sleep(0.5)
     assert httpx.get(f"{url}/health", timeout=10).json()["status"] == "ok"
-    deadline = time.monotonic() + TIMEOUT_S  # the abandoned plan may still hold the one worker for a while
+    deadline = time.monotonic() + TIMEOUT_S  # the abandoned plan may still hold the one thread for a while
     while httpx.get(f"{url}/health", timeout=10).json()["running"] and time.monotonic() < deadline:
         time.sleep(0.2)
     assert_up_and_planning(url, box_request)

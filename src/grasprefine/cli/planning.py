@@ -173,8 +173,8 @@ def _write_overlay(result: Plan, capture: Capture, picture: np.ndarray, pad_m: f
 def serve(
     host: Annotated[str, typer.Option(help="Address to listen on (loopback unless told otherwise).")] = "127.0.0.1",
     port: Annotated[int, typer.Option(min=1, max=65535, help="TCP port.")] = 8000,
-    workers: Annotated[int, typer.Option(min=1, help="Plans computed at once.")] = 1,
-    queue: Annotated[int, typer.Option(min=0, help="Plans that may wait for a worker; beyond: 'busy' (503).")] = 2,
+    threads: Annotated[int, typer.Option(min=1, help="Plans computed at once (a thread of this process each).")] = 1,
+    queue: Annotated[int, typer.Option(min=0, help="Plans that may wait for a thread; beyond: 'busy' (503).")] = 2,
     max_request_mb: Annotated[float, typer.Option(min=0.001, help="Largest request body, MiB.")] = 16.0,
     world: Annotated[
         str, typer.Option(help=f"Default world of the plans: {names_of(WORLDS)} (a request may choose).")
@@ -191,6 +191,6 @@ def serve(
     except ImportError as exc:
         fail(f"serve needs the serve extra ({exc.name} is missing): pip install 'grasprefine[serve]'")
     simulation = sim_config("auto", world, gripper=gripper, grip_force=grip_force)
-    config = ServiceConfig(workers, queue, round(max_request_mb * 1024 * 1024), simulation)
-    typer.echo(f"grasprefine planner on http://{host}:{port} ({workers} workers, {queue} queued at most)", err=True)
+    config = ServiceConfig(threads, queue, round(max_request_mb * 1024 * 1024), simulation)
+    typer.echo(f"grasprefine planner on http://{host}:{port} ({threads} plans at once, {queue} queued)", err=True)
     uvicorn.run(make_app(config), host=host, port=port, log_level="warning")

@@ -5,14 +5,14 @@ Endpoints (FastAPI; the OpenAPI schema at ``/openapi.json``, a browsable one at 
 * ``POST /plan``: a JSON body (:class:`PlanRequest`: the depth file's bytes in base64, the camera file's JSON,
   optionally the camera-to-robot transform and the planner's options) answered with the document of
   ``plan --json`` less what names files on the server (``depth``, ``overlay``, the reconstruction's ``mesh``);
-* ``GET /health``: ``status``, plans ``running`` and ``waiting``, the service's ``workers`` and ``queue``.
+* ``GET /health``: ``status``, plans ``running`` and ``waiting``, the service's ``threads`` and ``queue``.
 
-At most ``workers`` plans run at once and ``queue`` more wait; a request beyond that is answered at once with
-503 and ``Retry-After``. A body larger than ``max_request_bytes`` is refused with 413 before it is read in full.
-Every error is a JSON object with one line, ``{"error": "…"}``: 400 for a bad request or capture, 413, 422 when
-the capture holds nothing to grasp (:class:`~grasprefine.planning.PlanError`), 503 when busy, 500 (the
-traceback goes to the server's log, never to the client), 404 and 405 for other paths and methods. A request
-whose client left while it waited is not planned (499). No request names a file on the server.
+At most ``threads`` plans run at once (one thread each) and ``queue`` more wait; a request beyond that is answered
+at once with 503 and ``Retry-After``. A body larger than ``max_request_bytes`` is refused with 413 before it is read
+in full. Every error is a JSON object with one line, ``{"error": "…"}``: 400 for a bad request or capture, 413, 422
+when the capture holds nothing to grasp (:class:`~grasprefine.planning.PlanError`), 503 when busy, 500 (the
+traceback goes to the server's log, never to the client), 404 and 405 for other paths and methods. A request whose
+client left while it waited is not planned (499). No request names a file on the server.
 """
 
 from __future__ import annotations
@@ -47,21 +47,21 @@ class ServiceConfig:
     """How the service runs.
 
     Attributes:
-        workers: plans computed at once (each uses the simulator's threads).
-        queue: plans that may wait for a worker; a request beyond ``workers + queue`` is answered "busy".
+        threads: plans computed at once, one thread of the service's process each.
+        queue: plans that may wait for a thread; a request beyond ``threads + queue`` is answered "busy".
         max_request_bytes: largest request body accepted, bytes (a 640 × 480 16-bit PNG is ≈ 0.3 MB; its
             base64 a third more).
         sim: the simulator settings plans start from (world, gripper); a request may choose the world.
     """
 
-    workers: int = 1
+    threads: int = 1
     queue: int = 2
     max_request_bytes: int = 16 * 1024 * 1024
     sim: SimConfig = field(default_factory=lambda: SimConfig(world="realistic"))
 
     def __post_init__(self) -> None:
-        if self.workers < 1 or self.queue < 0 or self.max_request_bytes < 1:
-            raise ValueError("workers must be at least 1, queue non-negative and max_request_bytes positive")
+        if self.threads < 1 or self.queue < 0 or self.max_request_bytes < 1:
+            raise ValueError("threads must be at least 1, queue non-negative and max_request_bytes positive")
 
 
 class PlanRequest(BaseModel):
@@ -137,7 +137,7 @@ def make_app(config: ServiceConfig | None = None) -> FastAPI:
         version=__version__,
         summary="Ranked, refined parallel-jaw grasps from one overhead depth capture, with no model of the object.",
     )
-    limiter = anyio.CapacityLimiter(config.workers)
+    limiter = anyio.CapacityLimiter(config.threads)
     state = {"running": 0, "waiting": 0}
 
     @app.exception_handler(RequestValidationError)
@@ -158,12 +158,12 @@ def make_app(config: ServiceConfig | None = None) -> FastAPI:
     @app.get("/health")
     async def health() -> dict[str, Any]:
         """Whether the service is up, and how busy."""
-        return {"status": "ok", **state, "workers": config.workers, "queue": config.queue, "version": __version__}
+        return {"status": "ok", **state, "threads": config.threads, "queue": config.queue, "version": __version__}
 
     @app.post("/plan", responses={400: {}, 413: {}, 422: {}, 503: {}})
     async def plan(body: PlanRequest, request: Request) -> Any:
         """Plan one capture: the document of ``grasprefine plan --json`` (less file names)."""
-        if state["running"] + state["waiting"] >= config.workers + config.queue:
+        if state["running"] + state["waiting"] >= config.threads + config.queue:
             busy = f"busy: {state['running']} plans running and {state['waiting']} waiting; try again shortly"
             return error(503, busy, {"Retry-After": "5"})
         state["waiting"] += 1
@@ -178,7 +178,7 @@ def make_app(config: ServiceConfig | None = None) -> FastAPI:
                 started = True
                 state["running"] += 1
                 try:
-                    if await request.is_disconnected():  # gave up while waiting: its worker goes to the next
+                    if await request.is_disconnected():  # gave up while waiting: its thread goes to the next
                         return error(499, "the client disconnected before its plan started")
                     result = await anyio.to_thread.run_sync(
                         lambda: plan_capture(capture, plan_config, sim_config, extrinsics)
@@ -190,7 +190,7 @@ def make_app(config: ServiceConfig | None = None) -> FastAPI:
                 finally:
                     state["running"] -= 1
         finally:
-            if not started:  # refused, or cancelled, before a worker took it
+            if not started:  # refused, or cancelled, before a thread took it
                 state["waiting"] -= 1
         document = result.to_dict()
         if document["reconstruction"] is not None:
