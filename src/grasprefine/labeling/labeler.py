@@ -25,7 +25,7 @@ from grasprefine.labeling.checks import footprints_clear, inside_fraction, silho
 from grasprefine.labeling.config import LabelerConfig
 from grasprefine.labeling.contour import Boundary, trace_boundary
 from grasprefine.labeling.fallback import fallback_candidates
-from grasprefine.labeling.segment import segment_object
+from grasprefine.labeling.segment import Segmentation, segment_object
 from grasprefine.labeling.skeleton import Keypoints, find_keypoints
 from grasprefine.types import CameraModel, GraspRect
 
@@ -67,6 +67,7 @@ def label_image(
     max_opening_m: float,
     pad_size_m: tuple[float, float, float],
     config: LabelerConfig | None = None,
+    segmentation: Segmentation | None = None,
 ) -> LabelResult:
     """Label an overhead depth image: segment the object, convert the gripper to pixels at its top, label.
 
@@ -76,9 +77,11 @@ def label_image(
         max_opening_m: the gripper's largest opening, metres.
         pad_size_m: pad thickness (along the closing axis), width and height, metres.
         config: labeller settings.
+        segmentation: :func:`~grasprefine.labeling.segment.segment_object` of this depth, camera and config when
+            the caller made it already (None: made here).
     """
     config = config or LabelerConfig()
-    segmentation = segment_object(depth, camera, config)
+    segmentation = segment_object(depth, camera, config) if segmentation is None else segmentation
     if not segmentation.mask.any():
         return LabelResult([], "no object found above the table", segmentation.mask)
     top_depth = float(np.nanmin(segmentation.depth[segmentation.mask]))

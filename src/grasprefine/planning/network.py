@@ -19,7 +19,7 @@ import numpy as np
 from grasprefine.labeling.candidate import Candidate
 from grasprefine.labeling.capture import Capture, CaptureError
 from grasprefine.labeling.segment import Segmentation
-from grasprefine.learning.crop import grasp_crops
+from grasprefine.learning.crop import grasp_crops, opening_m
 from grasprefine.learning.model import SavedModel
 from grasprefine.sim.config import GripperConfig, TrialConfig
 from grasprefine.sim.mapping import surface_depth
@@ -75,7 +75,7 @@ def network_search(
         rects += [candidate.rect] + [GraspRect(*row) for row in moved]
         origins += [index] * (config.proposals + 1)
     crops = grasp_crops(capture.depth_m, rects, camera, model.net.crop)
-    openings = np.array([r.w * camera.position[2] / camera.fx for r in rects])
+    openings = np.array([opening_m(r, camera) for r in rects])
     probability, score = model.net.predict(crops, openings)
     order = np.lexsort((-score, -probability))
     kept: list[tuple[GraspRect, float, int]] = []

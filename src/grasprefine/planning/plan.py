@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import trimesh
 
 from grasprefine.agents import make_refiner, run_refiner
 from grasprefine.evaluation import label_simulator_image
@@ -244,27 +245,20 @@ def _tuple(vector: np.ndarray) -> tuple[float, float, float]:
     return tuple(float(v) for v in vector)  # type: ignore[return-value]
 
 
-def _quaternion_matrix(q: tuple[float, float, float, float]) -> np.ndarray:
-    w, x, y, z = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+def sim_from_table(sim: Engine) -> np.ndarray:
+    """4×4 transform of the reconstruction's table frame (its body frame) into the simulation's world: the
+    solid's resting pose (quaternion w, x, y, z), metres."""
+    transform = trimesh.transformations.quaternion_matrix(sim.settle.quaternion)
+    transform[:3, 3] = sim.settle.position
+    return transform
 
 
 def capture_pose(world: WorldGrasp, sim: Engine, reconstruction: Reconstruction) -> GraspPose:
     """A grasp executed on the reconstruction in ``sim`` as a pose in the capture's camera frame: through the
     object's resting pose in the simulation (its body frame is the reconstruction's table frame) and the table
     frame's place in the camera."""
-    rest = _quaternion_matrix(sim.settle.quaternion)
-    table_from_sim = np.eye(4)
-    table_from_sim[:3, :3] = rest.T
-    table_from_sim[:3, 3] = -rest.T @ np.asarray(sim.settle.position)
     in_sim = GraspPose(world.position, (0.0, 0.0, -1.0), (math.cos(world.yaw), math.sin(world.yaw), 0.0), world.opening)
-    return in_sim.transformed(reconstruction.camera_from_table @ table_from_sim)
+    return in_sim.transformed(reconstruction.camera_from_table @ np.linalg.inv(sim_from_table(sim)))
 
 
 def capture_rect(pose: GraspPose, capture: Capture, lift_m: float = 0.0) -> GraspRect:
@@ -500,11 +494,7 @@ def sim_rect(pose: GraspPose, solid: Reconstructed, lift_m: float) -> GraspRect:
     """A camera-frame grasp as a rectangle of the reconstruction's overhead image in the simulation: through the
     table frame and the solid's resting pose; drawn at the surface ``lift_m`` above the fingertips."""
     sim, rec = solid.sim, solid.reconstruction
-    rest = _quaternion_matrix(solid.sim.settle.quaternion)
-    sim_from_table = np.eye(4)
-    sim_from_table[:3, :3] = rest
-    sim_from_table[:3, 3] = np.asarray(sim.settle.position)
-    in_sim = pose.transformed(sim_from_table @ np.linalg.inv(rec.camera_from_table))
+    in_sim = pose.transformed(sim_from_table(sim) @ np.linalg.inv(rec.camera_from_table))
     surface = np.asarray(in_sim.centre_m) - lift_m * np.asarray(in_sim.approach)
     u, v, depth = world_to_pixel(sim.camera, surface)
     theta = math.degrees(math.atan2(in_sim.closing_axis[1], in_sim.closing_axis[0]))
@@ -553,7 +543,9 @@ def network_proposals(inputs: PlanInputs, count: int) -> list[tuple[PlannedGrasp
         raise CaptureError(capture.source or Path("capture"), "no object stands above the table plane")
     check_overhead(capture, segmentation.plane)
     gripper = sim_config.gripper
-    labels = label_image(capture.depth_m, capture.camera, gripper.max_opening, gripper.pad_size, inputs.labeler)
+    labels = label_image(
+        capture.depth_m, capture.camera, gripper.max_opening, gripper.pad_size, inputs.labeler, segmentation
+    )
     if not labels.candidates:
         raise PlanError(f"the labeller finds no candidate on the capture ({labels.reason})")
     rng = np.random.default_rng(config.seed)
