@@ -166,7 +166,11 @@ def test_plan_returns_grasps_that_hold_the_true_object(box_capture):
     result = CliRunner().invoke(app, [*args, "--json"])
     assert result.exit_code == 0, result.output
     plan = json.loads(result.stdout)
-    assert plan["world"] == "paper" and plan["method"] == "reconstruct"
+    # The default method asks the network first; no model of robust success ships for the paper world, so the
+    # reconstruction judges the capture and the plan says why.
+    assert plan["world"] == "paper" and plan["method"] == "auto"
+    assert plan["fallback"].startswith("no learned model of robust success ships for the paper world")
+    assert plan["reconstruction"] is not None and "network" in plan["seconds"]
     assert 1 <= len(plan["grasps"]) <= 2
     assert (folder / "out" / "overlay.png").is_file()
     assert json.loads((folder / "out" / "plan.json").read_text())["grasps"] == plan["grasps"]
@@ -191,7 +195,7 @@ def test_plan_returns_grasps_that_hold_the_true_object(box_capture):
 @pytest.mark.parametrize(
     ("option", "value", "message"),
     [
-        ("--method", "magic", "--method 'magic': choose one of reconstruct, network, both"),
+        ("--method", "magic", "--method 'magic': choose one of auto, reconstruct, network, both"),
         ("--extrinsics", "{folder}/missing.json", "{folder}/missing.json: no such extrinsics file"),
         ("--depth", "{folder}/table.npy", "{folder}/table.npy: no object stands above the table plane"),
     ],
@@ -240,6 +244,50 @@ def test_the_network_method_plans_with_the_shipped_realistic_model_silently(box_
     assert all(
         g.judged_by.startswith("network (shipped; trained in the realistic world for robust") for g in plan.grasps
     )
+
+
+def test_auto_plans_with_the_network_where_it_can_judge_the_capture(box_capture):
+    from grasprefine.planning import PlanConfig, plan_capture
+
+    sim, _ = box_capture
+    capture = overhead_capture(sim)
+    network = plan_capture(capture, PlanConfig(method="network", top=2))
+    auto = plan_capture(capture, PlanConfig(top=2))
+    assert auto.method == "auto" and auto.fallback is None and auto.reconstruction is None
+    assert [g.to_dict() for g in auto.grasps] == [g.to_dict() for g in network.grasps]
+
+
+@pytest.mark.parametrize(("tilt_deg", "refused"), [(5.0, False), (15.0, True)])
+def test_the_network_refuses_a_view_not_from_above(box_capture, tilt_deg, refused):
+    from grasprefine.planning.network import MAX_TILT_DEG, NotOverheadError, check_overhead
+
+    assert MAX_TILT_DEG == 10.0
+    sim, _ = box_capture
+    turn = math.radians(tilt_deg)
+    plane = np.array([0.0, math.sin(turn), -math.cos(turn), 0.7])  # the table's plane in the camera frame
+    if refused:
+        with pytest.raises(NotOverheadError, match=f"looks {tilt_deg:.0f}° away from straight down"):
+            check_overhead(overhead_capture(sim), plane)
+    else:
+        check_overhead(overhead_capture(sim), plane)
+
+
+def test_auto_gives_a_view_the_network_refuses_to_the_reconstruction(box_capture, monkeypatch):
+    from grasprefine.planning import Plan, PlanConfig, plan_capture
+    from grasprefine.planning import plan as planning
+    from grasprefine.planning.network import NotOverheadError
+
+    def tilted(capture, plane):
+        raise NotOverheadError(capture.source, "the camera looks 15° away from straight down")
+
+    reconstructed = Plan("auto", "realistic", (), 4, {"pieces": 1}, seconds={"total": 2.0})
+    monkeypatch.setattr(planning, "check_overhead", tilted)
+    monkeypatch.setattr(planning, "plan_with_reconstruction", lambda inputs: reconstructed)
+    sim, _ = box_capture
+    plan = plan_capture(overhead_capture(sim), PlanConfig())
+    assert plan.fallback == "the camera looks 15° away from straight down"
+    assert plan.candidates == 4 and plan.reconstruction == {"pieces": 1}
+    assert plan.seconds["total"] == pytest.approx(2.0 + plan.seconds["network"]) and plan.seconds["network"] > 0
 
 
 def test_the_network_method_judges_on_the_capture_alone(box_capture):

@@ -45,7 +45,7 @@ def plan(
     ] = None,
     method: Annotated[
         str, typer.Option(help=f"How grasps are judged: {choices({n: m.description for n, m in METHODS.items()})}")
-    ] = "reconstruct",
+    ] = PlanConfig.method,
     refiner: Annotated[
         str, typer.Option(help=f"Refiner of the best candidate when it is not a robust success: {names_of(REFINERS)}.")
     ] = PlanConfig.refiner,
@@ -55,7 +55,7 @@ def plan(
     top: Annotated[int, typer.Option(min=1, help="Grasps to return, best first.")] = PlanConfig.top,
     seed: Annotated[int, typer.Option(min=0, help="Seed of the uncertainty samples and the refiner.")] = 0,
     model: Annotated[
-        Path | None, typer.Option(help="Learned model of --method network/both (default: the shipped one).")
+        Path | None, typer.Option(help="Learned model of --method auto/network/both (default: the shipped one).")
     ] = None,
     mass_kg: Annotated[
         float | None,
@@ -83,7 +83,7 @@ def plan(
     if refiner not in REFINERS:
         fail(f"--refiner {refiner!r}: choose one of {names_of(REFINERS)}")
     if model is not None and method == "reconstruct":
-        fail(f"--model {model}: only --method network and both judge by a learned model")
+        fail(f"--model {model}: only --method auto, network and both judge by a learned model")
     for option, value in (("--mass-kg", mass_kg), ("--friction", friction)):
         if value is not None and not value > 0:
             fail(f"{option} {value:g}: must be positive")
@@ -115,6 +115,8 @@ def plan(
             f"robust objective, method {result.method}; {result.candidates} labeller candidates, "
             f"{result.seconds['total']:.1f} s)"
         ]
+        if result.fallback is not None:
+            text.append(f"  judged on the reconstruction: the network cannot judge this capture ({result.fallback})")
         if figures is not None:
             text.append(
                 f"  reconstruction: {figures['height_m'] * 1000:.0f} mm high, {figures['footprint_cm2']:.0f} cm² "

@@ -1,4 +1,5 @@
-"""Planning grasps from a camera capture alone: a 2.5D model of the object, judged in simulation."""
+"""Planning grasps from a camera capture alone: the learned model on the capture, or a 2.5D model of the object
+judged in simulation."""
 
 from grasprefine.planning.plan import METHODS, GraspPose, Plan, PlanConfig, PlanError, PlannedGrasp, plan_capture
 from grasprefine.planning.reconstruct import ASSUMPTIONS, Reconstruction, ReconstructionConfig, reconstruct

@@ -101,15 +101,19 @@ MAX_TILT_DEG = 10.0
 heights as the camera's distance to the table minus the depth, which holds for a camera looking straight down."""
 
 
+class NotOverheadError(CaptureError):
+    """The capture does not look straight down at the table, as the network's crops need."""
+
+
 def check_overhead(capture: Capture, plane: np.ndarray) -> None:
     """Raise unless the capture looks (within :data:`MAX_TILT_DEG`) straight down at the table plane.
 
     Raises:
-        CaptureError: the camera is tilted further.
+        NotOverheadError: the camera is tilted further.
     """
     tilt = math.degrees(math.acos(min(1.0, abs(float(plane[2]) / float(np.linalg.norm(plane[:3]))))))
     if tilt > MAX_TILT_DEG:
-        raise CaptureError(
+        raise NotOverheadError(
             capture.source or Path("capture"),
             f"the camera looks {tilt:.0f}° away from straight down at the table; the network method needs at most "
             f"{MAX_TILT_DEG:.0f}° (use the reconstruct method)",

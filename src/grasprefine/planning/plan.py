@@ -1,7 +1,9 @@
 """From one overhead capture to ranked grasps an arm can execute, with no model of the object.
 
-Three methods (:data:`METHODS`):
+Four methods (:data:`METHODS`):
 
+* ``auto`` (the default): ``network``, and ``reconstruct`` for a capture the network cannot judge (no model for
+  the world, no labeller candidate on the capture to start from, a view not from above);
 * ``reconstruct``: the capture becomes a 2.5D solid (:mod:`.reconstruct`), dropped, as it was seen, into the
   chosen world; the labeller's candidates on its overhead image are judged by the robust objective in the
   labeller's order (each a sequential estimate over the uncertainty model's samples) until ``top`` of them are
@@ -38,7 +40,13 @@ from grasprefine.objectives import make_objective
 from grasprefine.objectives.robust import RobustConfig, RobustEstimate, estimate_robust
 from grasprefine.objects import ObjectConfig
 from grasprefine.objects.meshfile import DecompositionConfig, default_cache_dir
-from grasprefine.planning.network import NetworkSearchConfig, check_overhead, network_search, rect_pose
+from grasprefine.planning.network import (
+    NetworkSearchConfig,
+    NotOverheadError,
+    check_overhead,
+    network_search,
+    rect_pose,
+)
 from grasprefine.planning.reconstruct import ASSUMPTIONS, Reconstruction, ReconstructionConfig, reconstruct
 from grasprefine.refinement import RefinementSession
 from grasprefine.sim import SimConfig
@@ -57,6 +65,11 @@ these 8 pieces 5.3 % in 9 s (2 busy cores); every piece costs collision time in 
 
 class PlanError(GraspRefineError):
     """The capture gave no grasp to plan: the reason names what is missing."""
+
+
+class NetworkUnavailableError(PlanError):
+    """The network cannot judge this capture: no model ships for the world, or the labeller finds no candidate on
+    the capture for its search to start from."""
 
 
 @dataclass(frozen=True)
@@ -82,7 +95,7 @@ class PlanConfig:
         decomposition: CoACD's settings for the solid.
     """
 
-    method: str = "reconstruct"
+    method: str = "auto"
     refiner: str = "cem"
     budget: int = 300
     top: int = 3
@@ -201,7 +214,7 @@ class Plan:
     """Ranked grasps for one capture.
 
     Attributes:
-        method: how the grasps were judged (a name of :data:`METHODS`).
+        method: the method asked for (a name of :data:`METHODS`); each grasp's ``judged_by`` says what judged it.
         world: the world they were judged in.
         grasps: best first (robust successes first, then by p).
         candidates: labeller candidates found on the image judged (the reconstruction's, or the capture).
@@ -210,6 +223,8 @@ class Plan:
             assumed), ``pieces``, ``mesh`` (its file).
         assumptions: what the judgement cannot know.
         seconds: wall time per stage.
+        fallback: under ``auto``, why the network could not judge the capture, which the reconstruction then did
+            (None: the network did, or another method was asked for).
     """
 
     method: str
@@ -219,6 +234,7 @@ class Plan:
     reconstruction: dict[str, Any] | None
     assumptions: tuple[str, ...] = tuple(ASSUMPTIONS.values())
     seconds: dict[str, float] = field(default_factory=dict)
+    fallback: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready; the keys are documented in the README (``plan --json``)."""
@@ -230,6 +246,7 @@ class Plan:
             "reconstruction": self.reconstruction,
             "assumptions": list(self.assumptions),
             "seconds": {k: round(v, 2) for k, v in self.seconds.items()},
+            "fallback": self.fallback,
         }
 
 
@@ -518,7 +535,7 @@ def network_model(config: PlanConfig, world: str) -> SavedModel:
 
     path = config.model_path or shipped_model_path(world, "robust")
     if path is None:
-        raise PlanError(
+        raise NetworkUnavailableError(
             f"no learned model of robust success ships for the {world} world yet: give one (plan --model FILE; "
             f"train it: python benchmarks/train_default.py --world {world} --objective robust --data DIR "
             "--out DIR), or use the reconstruct method"
@@ -533,8 +550,8 @@ def network_proposals(inputs: PlanInputs, count: int) -> tuple[list[tuple[Planne
     height of the surface its jaws close on above its fingertips, metres; and the capture's segmentation.
 
     Raises:
-        CaptureError: no object stands above the table in the capture, or it is not seen from above.
-        PlanError: no model for the world, or the labeller finds no candidate on the capture.
+        CaptureError: no object stands above the table in the capture; NotOverheadError: it is not seen from above.
+        NetworkUnavailableError: no model for the world, or the labeller finds no candidate on the capture.
     """
     from grasprefine.agents.learned import check_physics
     from grasprefine.labeling.labeler import label_image
@@ -551,7 +568,7 @@ def network_proposals(inputs: PlanInputs, count: int) -> tuple[list[tuple[Planne
         capture.depth_m, capture.camera, gripper.max_opening, gripper.pad_size, inputs.labeler, segmentation
     )
     if not labels.candidates:
-        raise PlanError(f"the labeller finds no candidate on the capture ({labels.reason})")
+        raise NetworkUnavailableError(f"the labeller finds no candidate on the capture ({labels.reason})")
     rng = np.random.default_rng(config.seed)
     found = network_search(capture, segmentation.plane, labels.candidates, model, count, config.network, rng)
     judged = f"network ({config.model_path or 'shipped'}; trained in the {model.world} world for {model.objective})"
@@ -580,6 +597,26 @@ def plan_with_network(inputs: PlanInputs) -> Plan:
     return Plan(config.method, inputs.sim_config.world, tuple(grasps), len(grasps), None, assumed, seconds)
 
 
+def plan_automatically(inputs: PlanInputs) -> Plan:
+    """``auto``: :func:`plan_with_network`, and :func:`plan_with_reconstruction` for a capture the network cannot
+    judge (the plan's ``fallback`` says why; the network's attempt is timed as ``seconds["network"]``).
+
+    Raises:
+        CaptureError, PlanError: as :func:`plan_with_reconstruction` where the network could not plan.
+    """
+    started = time.perf_counter()
+    try:
+        return plan_with_network(inputs)
+    except (NetworkUnavailableError, NotOverheadError) as error:
+        reason = error.problem if isinstance(error, NotOverheadError) else str(error)
+    attempt = time.perf_counter() - started
+    inputs.say(f"the network cannot judge this capture ({reason}); reconstructing it instead")
+    plan = plan_with_reconstruction(inputs)
+    seconds = {"network": attempt, **plan.seconds}
+    seconds["total"] += attempt
+    return replace(plan, seconds=seconds, fallback=reason)
+
+
 @dataclass(frozen=True)
 class PlanMethod:
     """One way of judging grasps: what it means and the function that plans with it."""
@@ -589,6 +626,10 @@ class PlanMethod:
 
 
 METHODS: dict[str, PlanMethod] = {
+    "auto": PlanMethod(
+        "network, and reconstruct for a capture the network cannot judge (no model, no candidate, tilted view)",
+        plan_automatically,
+    ),
     "reconstruct": PlanMethod(
         "a 2.5D model of the object from the capture, robust refinement in simulation on it", plan_with_reconstruction
     ),

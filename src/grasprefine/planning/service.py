@@ -74,7 +74,7 @@ class PlanRequest(BaseModel):
     camera: dict[str, Any] = Field(description="The camera file's JSON: fx, fy, cx, cy and height_m or pose.")
     extrinsics: list[list[float]] | None = Field(None, description="4×4 camera-to-robot transform, metres.")
     world: str | None = Field(None, description=f"World the grasps are judged in: {', '.join(WORLDS)}.")
-    method: str = Field("reconstruct", description=f"How grasps are judged: {', '.join(METHODS)}.")
+    method: str = Field(PlanConfig.method, description=f"How grasps are judged: {', '.join(METHODS)}.")
     top: int = Field(PlanConfig.top, ge=1, le=20, description="Grasps returned, best first.")
     budget: int = Field(PlanConfig.budget, ge=0, le=5000, description="Uncertainty samples of the refinement.")
     seed: int = Field(0, ge=0, description="Seed of the uncertainty samples and the refiner.")
