@@ -3,6 +3,8 @@
     python benchmarks/capture_only.py --urdfs 800:810 --out out/capture-only
     python benchmarks/capture_only.py --urdfs 800:820 --kit DIR --kit-objects 10 --out out/capture-only
     python benchmarks/capture_only.py --urdfs 800:812 --methods network,both --no-given --no-oracle --out out/co
+    python benchmarks/capture_only.py --urdfs 812:832 --kit DIR --kit-first 4 --kit-objects 8 \\
+        --methods auto,reconstruct --no-given --out out/co
 
 Per unseen test object (urdfs 800–999, any mesh):
 
@@ -174,7 +176,7 @@ def objects(args: argparse.Namespace) -> list[str]:
     first, stop = (int(v) for v in args.urdfs.split(":"))
     specs = [f"urdfs:{i}" for i in range(first, stop)]
     if args.kit is not None:
-        specs += [str(p) for p in sorted(args.kit.glob("*.obj"))[: args.kit_objects]]
+        specs += [str(p) for p in sorted(args.kit.glob("*.obj"))[args.kit_first : args.kit_first + args.kit_objects]]
     return specs
 
 
@@ -187,6 +189,7 @@ def main() -> None:
     parser.add_argument("--urdfs", default="800:810", help="urdfs objects FIRST:STOP (test objects: 800–999)")
     parser.add_argument("--kit", type=Path, help="also the meshes of this folder (e.g. the Dex-Net KIT meshes)")
     parser.add_argument("--kit-objects", type=int, default=10, help="how many of them (by file name)")
+    parser.add_argument("--kit-first", type=int, default=0, help="how many of them to skip first (by file name)")
     parser.add_argument("--budget", type=int, default=PlanConfig.budget, help="refinement samples of plan and oracle")
     parser.add_argument("--samples", type=int, default=50, help="fresh samples each grasp is judged on")
     parser.add_argument("--methods", default=PlanConfig.method, help="comma-separated plan methods, a column each")
