@@ -32,7 +32,9 @@ def test_render_writes_images_and_camera(tmp_path):
 
 
 def test_grasp_json_reports_every_trial():
-    result = runner.invoke(app, ["grasp", "box:0.04x0.04x0.04", "--rect", "320", "240", "0", "70", "--json"])
+    result = runner.invoke(
+        app, ["grasp", "--world", "paper", "box:0.04x0.04x0.04", "--rect", "320", "240", "0", "70", "--json"]
+    )
     assert result.exit_code == 0, result.output
     payload = json.loads(result.output)
     assert payload["object"] == "box:0.04x0.04x0.04"
@@ -42,7 +44,9 @@ def test_grasp_json_reports_every_trial():
 
 
 def test_grasp_accepts_negative_angles_and_trials_option():
-    result = runner.invoke(app, ["grasp", "box:0.04x0.04x0.04", "--rect", "320", "240", "-30", "80", "--trials", "2"])
+    result = runner.invoke(
+        app, ["grasp", "--world", "paper", "box:0.04x0.04x0.04", "--rect", "320", "240", "-30", "80", "--trials", "2"]
+    )
     assert result.exit_code == 0, result.output
     assert "trial 1" in result.output and "trial 2" not in result.output
 
@@ -63,6 +67,8 @@ def test_grasp_video(tmp_path):
             "1",
             "--video",
             str(video),
+            "--world",
+            "paper",
         ],
     )
     assert result.exit_code == 0, result.output
@@ -85,7 +91,9 @@ def test_bad_object_gives_one_clear_error_line(tmp_path):
 
 
 def test_demo_runs_the_pipeline_and_writes_a_report(tmp_path):
-    result = runner.invoke(app, ["demo", "--out", str(tmp_path), "--objects", "2", "--budget", "30", "--json"])
+    result = runner.invoke(
+        app, ["demo", "--world", "paper", "--out", str(tmp_path), "--objects", "2", "--budget", "30", "--json"]
+    )
     assert result.exit_code == 0, result.output
     payload = json.loads(result.output)
     assert payload["errors"] == {"objects": 0, "refinements": 0}
@@ -161,7 +169,7 @@ def test_label_of_a_capture_matches_the_rendered_object(tmp_path):
     import cv2
 
     bar = "box:0.2x0.03x0.03"
-    assert runner.invoke(app, ["render", bar, "--out", str(tmp_path / "r")]).exit_code == 0
+    assert runner.invoke(app, ["render", "--world", "paper", bar, "--out", str(tmp_path / "r")]).exit_code == 0
     depth = np.load(tmp_path / "r" / "depth.npy")
     cv2.imwrite(str(tmp_path / "depth.png"), np.round(depth * 1000).astype(np.uint16))
     captured = runner.invoke(
@@ -169,7 +177,9 @@ def test_label_of_a_capture_matches_the_rendered_object(tmp_path):
         ["label", "--depth", str(tmp_path / "depth.png"), "--camera", str(tmp_path / "r" / "camera.json"), "--json"],
     )
     assert captured.exit_code == 0, captured.output
-    rendered = json.loads(runner.invoke(app, ["label", bar, "--json", "--out", str(tmp_path / "l")]).output)
+    rendered = json.loads(
+        runner.invoke(app, ["label", "--world", "paper", bar, "--json", "--out", str(tmp_path / "l")]).output
+    )
     candidates = json.loads(captured.output)["candidates"]
     assert len(candidates) == len(rendered["candidates"]) > 0
     for seen, exact in zip(candidates, rendered["candidates"], strict=True):
@@ -221,7 +231,9 @@ def test_dataset_download_path_checks_checksums(tmp_path):
 
 def test_world_option_sets_materials_and_the_sensed_depth(tmp_path):
     cube = "box:0.04x0.04x0.04"
-    paper = json.loads(runner.invoke(app, ["render", cube, "--out", str(tmp_path / "i"), "--json"]).output)
+    paper = json.loads(
+        runner.invoke(app, ["render", "--world", "paper", cube, "--out", str(tmp_path / "i"), "--json"]).output
+    )
     realistic = runner.invoke(app, ["render", cube, "--out", str(tmp_path / "r"), "--world", "realistic", "--json"])
     assert realistic.exit_code == 0, realistic.output
     realistic = json.loads(realistic.output)
@@ -236,6 +248,23 @@ def test_world_option_sets_materials_and_the_sensed_depth(tmp_path):
     assert json.loads(runner.invoke(app, grasp).output)["material"]["friction"] == 0.5
     bad = runner.invoke(app, ["evaluate", cube, "--world", "bogus"])
     assert bad.exit_code == 2 and bad.output.strip() == "error: --world 'bogus': choose one of paper, realistic"
+
+
+def test_commands_simulate_in_the_realistic_world_judged_by_robust_success_unless_told(tmp_path):
+    cube = "box:0.04x0.04x0.04"
+    evaluated = runner.invoke(app, ["evaluate", cube, "--trials", "1", "--threads", "1", "--out", str(tmp_path)])
+    assert evaluated.exit_code == 0, evaluated.output
+    assert evaluated.output.startswith(f"{cube} (realistic world, robust objective): graspable")
+    assert "robust 35/35 samples, p 1.00" in evaluated.output  # every candidate's sequential estimate
+    grasp = ["grasp", cube, "--rect", "320", "240", "0", "70", "--trials", "1", "--json"]
+    default = json.loads(runner.invoke(app, grasp).output)
+    assert default["world"] == "realistic" and default["robust"]["samples"] >= 10
+    assert "robust" not in json.loads(runner.invoke(app, [*grasp, "--robust", "0"]).output)
+    paper = json.loads(runner.invoke(app, [*grasp, "--world", "paper"]).output)
+    assert paper["world"] == "paper" and "robust" not in paper
+    # An objective asked for is kept in either world.
+    asked = runner.invoke(app, ["evaluate", cube, "--trials", "1", "--objective", "paper", "--out", str(tmp_path)])
+    assert asked.output.startswith(f"{cube} (realistic world, paper objective): graspable"), asked.output
 
 
 def test_labeller_sees_the_sensed_depth_under_realistic():
@@ -255,15 +284,24 @@ FALLBACK_OBJECT = "urdfs:36"
 
 
 def test_label_fallback_lists_fallback_candidates_where_the_published_checks_find_none(tmp_path):
-    strict = json.loads(runner.invoke(app, ["label", FALLBACK_OBJECT, "--json", "--out", str(tmp_path)]).output)
+    strict = json.loads(
+        runner.invoke(app, ["label", "--world", "paper", FALLBACK_OBJECT, "--json", "--out", str(tmp_path)]).output
+    )
     assert strict["candidates"] == [] and "no near-antipodal contact pair" in strict["reason"]
-    result = runner.invoke(app, ["label", FALLBACK_OBJECT, "--fallback", "--json", "--out", str(tmp_path)])
+    result = runner.invoke(
+        app, ["label", "--world", "paper", FALLBACK_OBJECT, "--fallback", "--json", "--out", str(tmp_path)]
+    )
     assert result.exit_code == 0, result.output
     payload = json.loads(result.output)
     assert 1 <= len(payload["candidates"]) <= 10 and payload["reason"] == strict["reason"]
     assert {c["provenance"] for c in payload["candidates"]} == {"fallback"}
     # The same on the object's capture files: the fallback works from a depth image alone.
-    assert runner.invoke(app, ["render", FALLBACK_OBJECT, "--out", str(tmp_path / "capture")]).exit_code == 0
+    assert (
+        runner.invoke(
+            app, ["render", "--world", "paper", FALLBACK_OBJECT, "--out", str(tmp_path / "capture")]
+        ).exit_code
+        == 0
+    )
     files = tmp_path / "capture"
     capture = ["--depth", str(files / "depth.npy"), "--camera", str(files / "camera.json")]
     from_files = json.loads(runner.invoke(app, ["label", *capture, "--fallback", "--json"]).output)
@@ -272,7 +310,18 @@ def test_label_fallback_lists_fallback_candidates_where_the_published_checks_fin
 
 
 def test_evaluate_fallback_tries_every_fallback_candidate(tmp_path):
-    args = ["evaluate", FALLBACK_OBJECT, "--fallback", "--json", "--threads", "1", "--out", str(tmp_path)]
+    args = [
+        "evaluate",
+        "--world",
+        "paper",
+        FALLBACK_OBJECT,
+        "--fallback",
+        "--json",
+        "--threads",
+        "1",
+        "--out",
+        str(tmp_path),
+    ]
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
     payload = json.loads(result.output)
@@ -282,7 +331,21 @@ def test_evaluate_fallback_tries_every_fallback_candidate(tmp_path):
 
 
 def test_run_fallback_is_a_saved_setting(tmp_path):
-    args = ["run", "--out", str(tmp_path), "--objects", "1", "--refiners", "random", "--budget", "6", "--workers", "1"]
+    args = [
+        "run",
+        "--world",
+        "paper",
+        "--out",
+        str(tmp_path),
+        "--objects",
+        "1",
+        "--refiners",
+        "random",
+        "--budget",
+        "6",
+        "--workers",
+        "1",
+    ]
     result = runner.invoke(app, [*args, "--fallback", "--json"])
     assert result.exit_code in {0, 1}, result.output
     assert json.loads((tmp_path / "config.json").read_text())["labeler"]["fallback"] is True

@@ -157,7 +157,7 @@ def test_the_crop_and_the_trials_follow_the_chosen_gripper(tmp_path):
     from grasprefine.cli import app
 
     out = tmp_path / "robotiq"
-    args = ["dataset", "grasps", "--out", str(out), "--urdfs", "3:4", "--candidates", "1"]
+    args = ["dataset", "grasps", "--world", "paper", "--out", str(out), "--urdfs", "3:4", "--candidates", "1"]
     result = CliRunner().invoke(
         app, [*args, "--grasps", "1", "--trials", "1", "--workers", "1", "--gripper", "robotiq-2f85"]
     )

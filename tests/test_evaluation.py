@@ -64,7 +64,9 @@ def test_parallel_evaluation_equals_serial():
 
 
 def test_label_cli_prints_candidates_and_writes_an_overlay(tmp_path):
-    result = CliRunner().invoke(app, ["label", "box:0.2x0.03x0.03", "--json", "--out", str(tmp_path)])
+    result = CliRunner().invoke(
+        app, ["label", "--world", "paper", "box:0.2x0.03x0.03", "--json", "--out", str(tmp_path)]
+    )
     assert result.exit_code == 0, result.output
     candidates = json.loads(result.output)["candidates"]
     assert candidates and len(candidates[0]["rect"]) == 4 and "normal_deviation_deg" in candidates[0]
@@ -73,7 +75,7 @@ def test_label_cli_prints_candidates_and_writes_an_overlay(tmp_path):
 
 def test_evaluate_cli_reports_class_and_outcomes(tmp_path):
     result = CliRunner().invoke(
-        app, ["evaluate", "box:0.04x0.04x0.04", "--trials", "2", "--json", "--out", str(tmp_path)]
+        app, ["evaluate", "--world", "paper", "box:0.04x0.04x0.04", "--trials", "2", "--json", "--out", str(tmp_path)]
     )
     assert result.exit_code == 0, result.output
     payload = json.loads(result.output)
@@ -83,5 +85,5 @@ def test_evaluate_cli_reports_class_and_outcomes(tmp_path):
 
 
 def test_evaluate_cli_fails_for_a_broken_object(tmp_path):
-    result = CliRunner().invoke(app, ["evaluate", str(tmp_path / "nothing.stl")])
+    result = CliRunner().invoke(app, ["evaluate", "--world", "paper", str(tmp_path / "nothing.stl")])
     assert result.exit_code == 2 and "no such file" in result.output

@@ -69,6 +69,7 @@ def test_a_grasp_replays_bit_for_bit_in_fresh_processes_whatever_their_hash_seed
     import sys
 
     command = [sys.executable, "-m", "grasprefine", "grasp", "urdfs:22", "--rect", "309.3", "224.3", "14.0", "39.2"]
+    command += ["--world", "paper"]
     outputs = {
         subprocess.run(
             [*command, "--json"], capture_output=True, text=True, check=True, env=os.environ | {"PYTHONHASHSEED": seed}

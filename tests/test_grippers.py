@@ -56,11 +56,11 @@ def test_the_2f85_holds_a_bar_across_its_width_in_both_engines(engine):
 
 def test_evaluate_takes_the_gripper_and_its_geometry_from_the_command_line():
     runner = CliRunner()
-    result = runner.invoke(app, ["evaluate", "urdfs:22", "--gripper", "robotiq-2f85", "--json"])
+    result = runner.invoke(app, ["evaluate", "--world", "paper", "urdfs:22", "--gripper", "robotiq-2f85", "--json"])
     assert result.exit_code == 0, result.output
     payload = json.loads(result.stdout)
     assert payload["class"] == "graspable" and payload["candidates"]
-    excluded = runner.invoke(app, ["evaluate", BETWEEN, "--gripper", "robotiq-2f85"])
+    excluded = runner.invoke(app, ["evaluate", "--world", "paper", BETWEEN, "--gripper", "robotiq-2f85"])
     assert excluded.exit_code == 0 and "excluded_too_wide" in excluded.output and "85 mm opening" in excluded.output
     unknown = runner.invoke(app, ["evaluate", "urdfs:22", "--gripper", "schunk"])
     assert unknown.exit_code == 2 and "error: --gripper 'schunk': choose one of rg2, robotiq-2f85" in unknown.output
@@ -68,7 +68,20 @@ def test_evaluate_takes_the_gripper_and_its_geometry_from_the_command_line():
 
 def test_grip_force_is_swept_from_the_command_line_within_the_datasheet_range():
     runner = CliRunner()
-    args = ["grasp", "box:0.2x0.03x0.03", "--rect", "320", "240", "90", "50", "--trials", "1", "--json"]
+    args = [
+        "grasp",
+        "--world",
+        "paper",
+        "box:0.2x0.03x0.03",
+        "--rect",
+        "320",
+        "240",
+        "90",
+        "50",
+        "--trials",
+        "1",
+        "--json",
+    ]
     held = runner.invoke(app, [*args, "--gripper", "robotiq-2f85", "--grip-force", "30"])
     assert held.exit_code == 0, held.output
     assert json.loads(held.stdout)["success"]

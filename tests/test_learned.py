@@ -246,7 +246,20 @@ def test_cli_builds_a_dataset_trains_a_model_and_refines_with_it(tmp_path, bar_s
 
     runner = CliRunner()
     data, folder = tmp_path / "data", tmp_path / "model"
-    build = ["dataset", "grasps", "--urdfs", "0:1", "--object", "urdfs:700", "--candidates", "2", "--grasps", "3"]
+    build = [
+        "dataset",
+        "grasps",
+        "--world",
+        "paper",
+        "--urdfs",
+        "0:1",
+        "--object",
+        "urdfs:700",
+        "--candidates",
+        "2",
+        "--grasps",
+        "3",
+    ]
     build += ["--workers", "1", "--out", str(data), "--json"]
     first = runner.invoke(app, build)
     assert first.exit_code == 0, first.output
@@ -263,7 +276,20 @@ def test_cli_builds_a_dataset_trains_a_model_and_refines_with_it(tmp_path, bar_s
     assert (folder / "curves.png").is_file() and (folder / "training.json").is_file()
     rect = [str(v) for v in DEFAULT_START.as_tuple()]
     refined = runner.invoke(
-        app, ["refine", DEFAULT_OBJECT, "--rect", *rect, "--refiner", "learned", "--budget", "30", "--json"]
+        app,
+        [
+            "refine",
+            "--world",
+            "paper",
+            DEFAULT_OBJECT,
+            "--rect",
+            *rect,
+            "--refiner",
+            "learned",
+            "--budget",
+            "30",
+            "--json",
+        ],
     )
     assert refined.exit_code == 0, refined.output
     result = json.loads(refined.stdout)

@@ -247,7 +247,22 @@ def test_robust_candidate_evaluation_classifies_by_robust_success(bar):
 
 
 def test_grasp_cli_reports_robust_success():
-    args = ["grasp", DEFAULT_OBJECT, "--rect", "320", "240", "90", "50", "--robust", "12", "--seed", "1", "--json"]
+    args = [
+        "grasp",
+        "--world",
+        "paper",
+        DEFAULT_OBJECT,
+        "--rect",
+        "320",
+        "240",
+        "90",
+        "50",
+        "--robust",
+        "12",
+        "--seed",
+        "1",
+        "--json",
+    ]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     robust = json.loads(result.output)["robust"]

@@ -112,6 +112,8 @@ def _run_command(out: Path) -> list[str]:
         "60",
         "--workers",
         "1",
+        "--world",
+        "paper",
     ]
 
 
@@ -276,6 +278,7 @@ def test_a_failing_refiner_is_recorded_against_itself(tmp_path, monkeypatch):
 
     monkeypatch.setattr(baselines.CEMRefiner, "search", broken)
     options = ["--objects", "2", "--refiners", "dqn,cem", "--refine", "failed", "--budget", "60", "--workers", "1"]
+    options += ["--world", "paper"]
     result = CliRunner().invoke(app, ["run", "--out", str(tmp_path), *options])
     with open_run(tmp_path) as run:
         errors = run.store.read(RefinementErrorRow)

@@ -201,7 +201,9 @@ def test_an_unknown_engine_is_one_clear_error():
 
 def test_evaluate_and_refine_run_in_pybullet_from_the_command_line(tmp_path):
     runner = CliRunner()
-    evaluated = runner.invoke(app, ["evaluate", "box:0.2x0.03x0.03", "--engine", "pybullet", "--json"])
+    evaluated = runner.invoke(
+        app, ["evaluate", "--world", "paper", "box:0.2x0.03x0.03", "--engine", "pybullet", "--json"]
+    )
     assert evaluated.exit_code == 0, evaluated.output
     payload = json.loads(evaluated.stdout)
     assert payload["class"] == "graspable" and payload["candidates"]

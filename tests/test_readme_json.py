@@ -25,6 +25,7 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 TABLE_INTRO = "`--json` prints one object with these keys"
 CUBE = "box:0.04x0.04x0.04"
 GRASPS = ["--urdfs", "0:1", "--object", "urdfs:700", "--candidates", "1", "--grasps", "2", "--workers", "1"]
+GRASPS += ["--world", "paper"]
 """The objects and sizes of the small grasp dataset."""
 
 runner = CliRunner()
@@ -120,18 +121,71 @@ def test_the_table_parses_options_and_alternatives():
 
 CASES = {
     "render": (["render", CUBE, "--out", "{out}/render"], None),
-    "grasp": (["grasp", CUBE, "--rect", "320", "240", "0", "70", "--trials", "1"], None),
-    "grasp --robust": (["grasp", CUBE, "--rect", "320", "240", "0", "70", "--trials", "1", "--robust", "2"], None),
+    "grasp": (["grasp", "--world", "paper", CUBE, "--rect", "320", "240", "0", "70", "--trials", "1"], None),
+    "grasp --robust": (
+        ["grasp", "--world", "paper", CUBE, "--rect", "320", "240", "0", "70", "--trials", "1", "--robust", "2"],
+        None,
+    ),
     "grasp, too wide": (["grasp", "box:0.15x0.15x0.05", "--rect", "320", "240", "0", "90"], 0),
     "label": (["label", CUBE, "--out", "{out}/label"], None),
-    "evaluate": (["evaluate", CUBE, "--trials", "1", "--threads", "1", "--out", "{out}/evaluate"], None),
-    "refine": (["refine", CUBE, "--rect", "320", "240", "90", "40", "--refiner", "random", "--budget", "3"], None),
+    "evaluate": (
+        ["evaluate", "--world", "paper", CUBE, "--trials", "1", "--threads", "1", "--out", "{out}/evaluate"],
+        None,
+    ),
+    "refine": (
+        [
+            "refine",
+            "--world",
+            "paper",
+            CUBE,
+            "--rect",
+            "320",
+            "240",
+            "90",
+            "40",
+            "--refiner",
+            "random",
+            "--budget",
+            "3",
+        ],
+        None,
+    ),
     "refine --out": (
-        ["refine", CUBE, "--rect", "320", "240", "90", "40", "--refiner", "random", "--budget", "3", "--out", "{out}"],
+        [
+            "refine",
+            "--world",
+            "paper",
+            CUBE,
+            "--rect",
+            "320",
+            "240",
+            "90",
+            "40",
+            "--refiner",
+            "random",
+            "--budget",
+            "3",
+            "--out",
+            "{out}",
+        ],
         None,
     ),
     "run": (
-        ["run", "--out", "{out}/run", "--objects", "1", "--refiners", "random", "--budget", "6", "--workers", "1"],
+        [
+            "run",
+            "--world",
+            "paper",
+            "--out",
+            "{out}/run",
+            "--objects",
+            "1",
+            "--refiners",
+            "random",
+            "--budget",
+            "6",
+            "--workers",
+            "1",
+        ],
         None,
     ),
     "report": (["report", "{run}"], None),

@@ -68,6 +68,42 @@ def test_the_world_is_chosen_in_a_run_config(tmp_path):
     assert config.sim.settings.name == "realistic" and config.sim.gripper.grip_force == 30.0
 
 
+@pytest.mark.parametrize(
+    ("toml", "world", "world_set", "objective"),
+    [
+        ("", None, "realistic", "robust"),  # a command simulates in the realistic world, judged by robust success
+        ("", "paper", "paper", "paper"),  # --world paper: the paper's experiment, by its objective
+        ('[sim]\nworld = "paper"\n', None, "paper", "paper"),  # the file's world, and its objective
+        ('[sim]\nworld = "paper"\n', "realistic", "realistic", "robust"),  # --world wins over the file
+        ('objective = "paper"\n', None, "realistic", "paper"),  # an objective asked for is kept in any world
+        ('[sim]\nprofile = "ideal"\n', None, "paper", "paper"),  # a world under its old name and value
+    ],
+)
+def test_a_commands_run_is_in_the_realistic_world_unless_told_and_judged_by_its_worlds_objective(
+    tmp_path, toml, world, world_set, objective
+):
+    from grasprefine.pipeline import command_config
+
+    path = tmp_path / "run.toml"
+    path.write_text(toml)
+    config = command_config(path, world)
+    assert (config.sim.world, config.objective) == (world_set, objective)
+    if not toml:
+        assert command_config(None, world) == config  # no file: the same as an empty one
+    # The library's own defaults stay the paper's, so stored runs and digests keep their meaning.
+    assert (RunConfig().sim.world, RunConfig().objective) == ("paper", "paper")
+    assert load_config(None).sim.world == "paper" and load_config(None).objective == "paper"
+
+
+def test_a_world_s_objective_is_not_part_of_what_it_simulates():
+    from grasprefine.learning.model import load_model, shipped_model_path
+
+    assert (WORLDS["paper"].objective, WORLDS["realistic"].objective) == ("paper", "robust")
+    # The realistic model was trained before worlds named an objective: its physics digest is still the world's.
+    model = load_model(shipped_model_path("realistic", "robust"))
+    assert model.settings_digest == SimConfig(world="realistic").digest
+
+
 @pytest.mark.parametrize(("saved", "world"), [("ideal", "paper"), ("realistic", "realistic")])
 def test_a_run_saved_with_a_profile_loads_in_its_world(tmp_path, saved, world):
     # Runs made before worlds had names saved `[sim] profile = "ideal"` (the paper world) or "realistic".

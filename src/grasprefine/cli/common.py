@@ -22,7 +22,7 @@ from grasprefine.objectives import OBJECTIVES, Objective, make_objective
 from grasprefine.pipeline import RunConfig
 from grasprefine.robots import ROBOTS
 from grasprefine.sim.engines import ENGINES
-from grasprefine.sim.worlds import WORLDS
+from grasprefine.sim.worlds import COMMAND_WORLD, WORLDS
 from grasprefine.types import GraspRefineError
 
 DEFAULTS = RunConfig()
@@ -65,7 +65,7 @@ WorldOpt = Annotated[
         "--world",
         help="Physics and sensing: "
         + "; ".join(f"{name}: {world.summary}" for name, world in WORLDS.items())
-        + f" (default {DEFAULTS.sim.world}).",
+        + f" (default {COMMAND_WORLD}).",
     ),
 ]
 RobotOpt = Annotated[str, typer.Option("--robot", help=f"Gripper mounting: {', '.join(ROBOTS)}.")]
@@ -86,7 +86,15 @@ GripForceOpt = Annotated[
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object instead of text.")]
 TrialSeedOpt = Annotated[int, typer.Option("--seed", min=0, help="Seed of the trial perturbations.")]
 TrialsOpt = Annotated[int, typer.Option(min=1, help="Trials per grasp (N).")]
-ObjectiveOpt = Annotated[str, typer.Option("--objective", help=f"What makes a grasp successful: {OBJECTIVE_CHOICES}")]
+WORLD_OBJECTIVES = ", ".join(f"{world.objective} in {name}" for name, world in WORLDS.items())
+"""Each world's objective, for help texts."""
+ObjectiveOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--objective",
+        help=f"What makes a grasp successful: {OBJECTIVE_CHOICES[:-1]} (default: the world's: {WORLD_OBJECTIVES}).",
+    ),
+]
 FallbackOpt = Annotated[
     bool,
     typer.Option(
@@ -133,9 +141,14 @@ def checked_objective(name: str) -> str:
     return name
 
 
+def world_objective(name: str | None, world: str) -> str:
+    """The objective named by ``--objective``, checked, or where none is, the one ``world`` judges by."""
+    return WORLDS[world].objective if name is None else checked_objective(name)
+
+
 def objective_of(name: str, trials: int, stop_score: float = DEFAULTS.stop_score) -> Objective:
-    """The objective named by ``--objective`` judging by ``trials`` per grasp (N), with the run's default settings
-    of that objective (``robust``: :class:`~grasprefine.objectives.RobustConfig`)."""
+    """The objective named ``name`` (:func:`world_objective`) judging by ``trials`` per grasp (N), with the run's
+    default settings of that objective (``robust``: :class:`~grasprefine.objectives.RobustConfig`)."""
     return make_objective(checked_objective(name), DEFAULTS.objective_settings.get(name), trials, stop_score)
 
 
@@ -202,7 +215,7 @@ def _option(name: str, annotation: Any, default: Any) -> inspect.Parameter:
 
 
 SIMULATION_OPTIONS = (
-    _option("world", WorldOpt, DEFAULTS.sim.world),
+    _option("world", WorldOpt, COMMAND_WORLD),
     _option("engine", EngineOpt, DEFAULTS.sim.engine),
     _option("gripper", GripperOpt, DEFAULTS.sim.gripper.model),
     _option("grip_force", GripForceOpt, None),

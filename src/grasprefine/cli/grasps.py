@@ -27,6 +27,7 @@ from grasprefine.cli.common import (
     objective_of,
     rect_option,
     simulated,
+    world_objective,
 )
 from grasprefine.sim import SimConfig
 from grasprefine.sim.engines import ENGINES, make_engine
@@ -86,14 +87,15 @@ def grasp(
         int | None,
         typer.Option(
             "--robust",
-            min=1,
+            min=0,
             metavar="K",
-            help="Also estimate robust success sequentially over at most K uncertainty samples (seeded by --seed).",
+            help="Also estimate robust success sequentially over at most K uncertainty samples (seeded by --seed; "
+            f"0: not; default: {DEFAULTS.robust.max_samples} where the world's objective is robust, else 0).",
         ),
     ] = None,
 ) -> None:
-    """Run seeded grasp trials of one rectangle on OBJECT and report outcomes and scores (with --robust K, also
-    its robust success)."""
+    """Run seeded grasp trials of one rectangle on OBJECT and report outcomes and scores, and its robust success
+    where the world judges by it (or with --robust K)."""
     from grasprefine.objectives.robust import estimate_robust
     from grasprefine.sim import ObjectExcludedError
 
@@ -124,8 +126,10 @@ def grasp(
         "seed": seed,
         "video": None if video is None else str(video),
     }
+    if robust is None:
+        robust = DEFAULTS.robust.max_samples if world_objective(None, simulation.world) == "robust" else 0
     estimate = None
-    if robust is not None:
+    if robust:
         settings = dataclasses.replace(DEFAULTS.robust, max_samples=robust, min_samples=min(robust, 10))
         estimate = estimate_robust(sim, grasp_rect, settings, seed)
         summary = estimate.to_dict()
@@ -247,7 +251,7 @@ def evaluate(
     out: Annotated[Path | None, typer.Option(help="Folder for overlay.png (default runs/evaluate/OBJECT).")] = None,
     *,
     simulation: SimConfig,
-    objective: ObjectiveOpt = DEFAULTS.objective,
+    objective: ObjectiveOpt = None,
     fallback: FallbackOpt = False,
 ) -> None:
     """Label OBJECT, try every candidate in simulation, and classify the object under the objective."""
@@ -256,6 +260,7 @@ def evaluate(
     from grasprefine.outputs import write_png
     from grasprefine.viz import OUTCOME_COLOURS, object_view
 
+    objective = world_objective(objective, simulation.world)
     judged_by = objective_of(objective, trials)
     evaluation, sim, labels = evaluate_object(
         obj,
@@ -329,13 +334,14 @@ def refine(
     ] = None,
     *,
     simulation: SimConfig,
-    objective: ObjectiveOpt = DEFAULTS.objective,
+    objective: ObjectiveOpt = None,
 ) -> None:
     """Refine a start grasp on OBJECT, then verify the best grasp with fresh trials (N; under the robust objective
     K_v fresh uncertainty samples)."""
     from grasprefine.agents import make_refiner, run_refiner
     from grasprefine.refinement import RefinementSession
 
+    objective = world_objective(objective, simulation.world)
     judged_by = objective_of(objective, trials, stop_score)
     sim = make_engine(obj, simulation)
     start = GraspRect(*rect)

@@ -20,11 +20,13 @@ from grasprefine.cli.common import (
     fail,
     names_of,
     sim_config,
+    world_objective,
 )
 from grasprefine.datasets import DATASETS
 from grasprefine.learning.config import TrainConfig
 from grasprefine.learning.dataset import DatasetConfig
 from grasprefine.objects.urdfs import urdfs_range
+from grasprefine.sim.worlds import COMMAND_WORLD
 
 GRASP_DATASET = DatasetConfig()
 """The grasp dataset's defaults, quoted in the help texts."""
@@ -79,9 +81,14 @@ def dataset_grasps(
         Path | None, typer.Option(help="SQLite trial cache shared with refinement: read, and extended.")
     ] = None,
     robust: Annotated[
-        bool, typer.Option("--robust", help="Also label robust success (10–50 uncertainty samples per grasp).")
-    ] = False,
-    world: WorldOpt = DEFAULTS.sim.world,
+        bool | None,
+        typer.Option(
+            "--robust/--no-robust",
+            help="Also label robust success (10–50 uncertainty samples per grasp; default: where the world's "
+            "objective is robust).",
+        ),
+    ] = None,
+    world: WorldOpt = COMMAND_WORLD,
     gripper: GripperOpt = DEFAULTS.sim.gripper.model,
     as_json: JsonOpt = False,
 ) -> None:
@@ -100,6 +107,8 @@ def dataset_grasps(
     if not specs:
         fail("no objects: give --urdfs FIRST:STOP or --object")
     simulation = sim_config(DEFAULTS.sim.camera.backend, world, gripper=gripper)
+    if robust is None:
+        robust = world_objective(None, world) == "robust"
     config = dataclasses.replace(
         GRASP_DATASET,
         candidates_per_object=candidates,
@@ -142,19 +151,22 @@ def train(
     seed: Annotated[int, typer.Option(min=0, help="Seed of the initial weights, the batch order and the flips.")] = 0,
     epochs: Annotated[int, typer.Option(min=1, help="Passes over the training grasps.")] = TrainConfig().epochs,
     objective: Annotated[
-        str,
+        str | None,
         typer.Option(
             help="What the network learns: paper (success in all N trials) or robust (the robust success rate; "
-            "a dataset built with --robust)."
+            "a dataset built with --robust). Default: robust where the dataset has robust labels, else paper."
         ),
-    ] = TrainConfig().objective,
+    ] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Train the grasp-quality network on a dataset's train objects, validated on its val objects."""
+    from grasprefine.learning.dataset import read_manifest
     from grasprefine.learning.training import train as train_model
     from grasprefine.learning.training import write_training
 
     try:
+        if objective is None:
+            objective = "paper" if read_manifest(data)["dataset_config"].get("robust") is None else "robust"
         config = TrainConfig(epochs=epochs, objective=objective)
         result = train_model(data, config, seed=seed)
     except ValueError as error:

@@ -14,6 +14,7 @@ from grasprefine.cli.common import (
     ENGINE_CHOICES,
     GRIPPER_CHOICES,
     OBJECTIVE_CHOICES,
+    WORLD_OBJECTIVES,
     JsonOpt,
     ObjectiveOpt,
     RunDirArg,
@@ -28,12 +29,13 @@ from grasprefine.cli.common import (
     gripper_config,
     names_of,
     sim_config,
+    world_objective,
 )
 from grasprefine.pipeline import RefineMode, RunConfig
 from grasprefine.pipeline.demo import DEMO_BUDGET, DEMO_OBJECTS, demo_config
 from grasprefine.pipeline.executors import EXECUTORS
 from grasprefine.robots import ROBOTS
-from grasprefine.sim.worlds import WORLDS
+from grasprefine.sim.worlds import COMMAND_WORLD, WORLDS
 
 
 def setting(kind: type, help_text: str, default: Any, **option: Any) -> Any:
@@ -60,7 +62,7 @@ def run(
     executor: Annotated[str, typer.Option(help=choices(EXECUTORS))] = next(iter(EXECUTORS)),
     ray_address: Annotated[str | None, typer.Option(help="Ray cluster address (default: start a local Ray).")] = None,
     robot: setting(str, f"Gripper mounting: {', '.join(ROBOTS)}", DEFAULTS.sim.robot) = None,
-    world: setting(str, f"Simulation world: {names_of(WORLDS)}", DEFAULTS.sim.world) = None,
+    world: setting(str, f"Simulation world: {names_of(WORLDS)}", COMMAND_WORLD) = None,
     engine: setting(str, f"Physics engine of the trials: {ENGINE_CHOICES[:-1]}", DEFAULTS.sim.engine) = None,
     gripper: setting(
         str, f"Gripper, with its datasheet settings ([sim.gripper]): {GRIPPER_CHOICES[:-1]}", DEFAULTS.sim.gripper.model
@@ -68,7 +70,9 @@ def run(
     grip_force: setting(
         float, "Squeeze of each finger, newtons, within the gripper's datasheet range", "the gripper's"
     ) = None,
-    objective: setting(str, f"What makes a grasp successful: {OBJECTIVE_CHOICES[:-1]}", DEFAULTS.objective) = None,
+    objective: setting(
+        str, f"What makes a grasp successful: {OBJECTIVE_CHOICES[:-1]}", f"the world's: {WORLD_OBJECTIVES}"
+    ) = None,
     fallback: Annotated[
         bool | None,
         typer.Option(
@@ -79,7 +83,7 @@ def run(
     as_json: JsonOpt = False,
 ) -> None:
     """Run (or resume) the whole experiment: label, try, classify, refine, verify, store, report."""
-    from grasprefine.pipeline import load_config
+    from grasprefine.pipeline import command_config
 
     if executor not in EXECUTORS:
         fail(f"--executor {executor!r}: choose one of {names_of(EXECUTORS)}")
@@ -87,8 +91,11 @@ def run(
         fail(f"--config {config}: no such file")
     if objective is not None:
         checked_objective(objective)
-    settings = load_config(
+    if world is not None:
+        checked_world(world)
+    settings = command_config(
         config,
+        world,
         dataset=dataset,
         objects=objects,
         sample_seed=sample_seed,
@@ -99,11 +106,9 @@ def run(
         objective=objective,
         refiners=None if refiners is None else tuple(r.strip() for r in refiners.split(",")),
     )
-    if world is not None:
-        checked_world(world)
     if engine is not None:
         checked_engine(engine)
-    overrides = {k: v for k, v in (("robot", robot), ("world", world), ("engine", engine)) if v is not None}
+    overrides = {k: v for k, v in (("robot", robot), ("engine", engine)) if v is not None}
     if gripper is not None:  # the gripper's datasheet settings, in place of the file's [sim.gripper]
         overrides["gripper"] = gripper_config(gripper, grip_force)
         overrides["mount"] = dataclasses.replace(settings.sim.mount, tcp_offset=overrides["gripper"].hand_length)
@@ -123,14 +128,14 @@ def demo(
     out: Annotated[Path, typer.Option("--out", help="Run folder of the demo.")] = Path("runs/demo"),
     objects: Annotated[int, typer.Option(min=1, help="urdfs objects.")] = DEMO_OBJECTS,
     budget: Annotated[int, typer.Option(min=3, help="Simulated trials per refinement.")] = DEMO_BUDGET,
-    world: WorldOpt = DEFAULTS.sim.world,
-    objective: ObjectiveOpt = DEFAULTS.objective,
+    world: WorldOpt = COMMAND_WORLD,
+    objective: ObjectiveOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """A small run on built-in objects: every refiner on a failed candidate of each object, reduced budget."""
     if out.exists() and not out.is_dir():
         fail(f"--out {out}: exists and is not a folder")
-    settings = demo_config(objects, budget, checked_objective(objective))
+    settings = demo_config(objects, budget, world_objective(objective, checked_world(world)))
     settings = dataclasses.replace(settings, sim=sim_config(settings.sim.camera.backend, world))
     _run_and_report(settings, out, as_json, comparison=True)
 

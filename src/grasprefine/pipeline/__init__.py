@@ -1,6 +1,6 @@
 """The experiment pipeline: configuration, per-object tasks, executors, the resumable run, and the run folder."""
 
-from grasprefine.pipeline.config import RefineMode, RunConfig, config_from_dict, load_config
+from grasprefine.pipeline.config import RefineMode, RunConfig, command_config, config_from_dict, load_config
 from grasprefine.pipeline.folder import Run, RunErrors, RunFolderError, open_run
 from grasprefine.pipeline.run import dataset_objects, run_experiment
 
@@ -10,6 +10,7 @@ __all__ = [
     "RunConfig",
     "RunErrors",
     "RunFolderError",
+    "command_config",
     "config_from_dict",
     "dataset_objects",
     "load_config",

@@ -46,6 +46,7 @@ from grasprefine.objectives import (
 from grasprefine.robots import get_robot
 from grasprefine.sim import SimConfig
 from grasprefine.sim.engines import engine_entry
+from grasprefine.sim.worlds import COMMAND_WORLD, WORLDS
 
 
 class RefineMode(StrEnum):
@@ -286,7 +287,28 @@ def _setting(value: Any, hint: Any, name: str) -> Any:
 
 
 def load_config(path: Path | None, **overrides: Any) -> RunConfig:
-    """A run configuration from a TOML file (optional) with command-line ``overrides`` on top (None: unset)."""
+    """A run configuration from a TOML file (optional) with command-line ``overrides`` on top (None: unset);
+    what neither sets is :class:`RunConfig`'s default."""
+    return run_config(_file_and_overrides(path, overrides))
+
+
+def command_config(path: Path | None, world: str | None = None, **overrides: Any) -> RunConfig:
+    """What ``grasprefine run`` runs: :func:`load_config`'s settings, in ``world`` when given, else in the file's
+    ``[sim] world``, else in :data:`~grasprefine.sim.worlds.COMMAND_WORLD`; judged by the objective ``overrides``
+    or the file name, else by the world's own (:attr:`~grasprefine.sim.worlds.World.objective`)."""
+    values = _renamed(_file_and_overrides(path, overrides))
+    sim = values.get("sim", {})
+    if not isinstance(sim, dict):
+        return run_config(values)  # the error names the setting
+    chosen = world or sim.get("world", COMMAND_WORLD)
+    values["sim"] = sim | {"world": chosen}
+    if "objective" not in values and chosen in WORLDS:
+        values["objective"] = WORLDS[chosen].objective
+    return run_config(values)
+
+
+def _file_and_overrides(path: Path | None, overrides: dict[str, Any]) -> dict[str, Any]:
+    """The settings of the TOML file at ``path`` (none without one) with the ``overrides`` that are set on top."""
     values: dict[str, Any] = {}
     if path is not None:
         try:
@@ -294,7 +316,7 @@ def load_config(path: Path | None, **overrides: Any) -> RunConfig:
         except (OSError, tomllib.TOMLDecodeError) as error:
             raise ValueError(f"cannot read config {path}: {error}") from error
     values.update({k: v for k, v in overrides.items() if v is not None})
-    return run_config(values)
+    return values
 
 
 def config_from_dict(values: dict[str, Any]) -> RunConfig:

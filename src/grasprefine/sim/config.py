@@ -296,4 +296,5 @@ class SimConfig:
             data.pop("world")
         else:
             data["world"] = asdict(self.settings)
+            data["world"].pop("objective")  # what a command judges by, not what is simulated
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]

@@ -22,12 +22,15 @@ after the hold            nothing                          transport 0.3 m at 0.
 finger drive inertia      none (the fingers' 50 g)         0.2 kg per finger (removes the grip-force artefact)
 friction stiffness        MuJoCo impratio 10               impratio 100 (cuts the in-hand creep below the
                                                            friction limit about tenfold)
+objective of a command    ``paper``: N trials, all must    ``robust``: robust success over the uncertainty
+that names none           succeed                          model's samples
 ========================  ===============================  ==================================================
 
 A trial's ``lost_in`` names the phase that lost an object (``lift``, ``hold``, ``transport``, ``shake``).
 
 ``paper`` gives bit-identical results to the simulator before worlds existed (same settled state, same
-trials, same ``SimConfig.digest``); it is the default for that continuity (see ``docs/simulator.md``).
+trials, same ``SimConfig.digest``); it is ``SimConfig()``'s world for that continuity (see ``docs/simulator.md``).
+The commands simulate in ``realistic`` unless told (:data:`COMMAND_WORLD`).
 Adding a world means one entry in :data:`WORLDS`, stating the settings it changes from ``paper``'s.
 """
 
@@ -73,6 +76,8 @@ class World:
             joint ``armature``): the geared motor a real gripper's fingers hang on; 0: the fingers' mass alone.
         impratio: MuJoCo's ratio of the normal to the frictional rows' regularisation, unless
             ``PhysicsConfig.impratio`` sets it: the higher, the less a contact creeps below its friction limit.
+        objective: the objective (a name of :data:`grasprefine.objectives.OBJECTIVES`) a command judges grasps
+            by in this world when none is asked for; not part of the simulation's settings or digest.
     """
 
     name: str
@@ -87,6 +92,7 @@ class World:
     shake: ShakeConfig | None = None
     finger_drive_inertia: float = 0.0
     impratio: float = 10.0
+    objective: str = "paper"
 
     def __post_init__(self) -> None:
         if self.friction_model not in FRICTION_MODELS:
@@ -138,6 +144,9 @@ REALISTIC = World(
     # of 384, at 170, 196 and 219 ms per trial against 170 at 10. 100 is the least tried at which the outcomes
     # stop changing.
     impratio=100.0,
+    # Three perturbed trials of this world pass grasps that fail a third of the time over the uncertainty of a
+    # real pick (docs/benchmarks.md, "Objectives"); robust success is what this world is for.
+    objective="robust",
 )
 
 WORLDS: dict[str, World] = {world.name: world for world in (PAPER, REALISTIC)}
@@ -146,3 +155,7 @@ WORLDS: dict[str, World] = {world.name: world for world in (PAPER, REALISTIC)}
 DEFAULT_WORLD = "paper"
 """The world of ``SimConfig()``: ``paper``, so that results, stored runs and cache keys made before worlds
 existed stay valid; choose ``realistic`` for physically sourced results."""
+
+COMMAND_WORLD = "realistic"
+"""The world every command that simulates uses unless told (``--world``, or ``[sim] world`` in a run's file):
+the one whose judgement lands in the band real robots show; ``--world paper`` reproduces the paper."""
