@@ -115,6 +115,26 @@ def test_demo_runs_the_pipeline_and_writes_a_report(tmp_path):
     assert any(key.startswith("censored: no verified first success within 30 trials") for key in refiners)
 
 
+def test_the_demo_runs_in_the_realistic_world_sized_for_robust_success_unless_told(tmp_path, monkeypatch):
+    from grasprefine.cli import runs
+
+    made = []
+    monkeypatch.setattr(runs, "_run_and_report", lambda settings, *args, **kwargs: made.append(settings))
+    for world in ([], ["--world", "paper"]):
+        assert runner.invoke(app, ["demo", "--out", str(tmp_path), *world]).exit_code == 0
+    realistic, paper = made
+    assert (realistic.sim.world, realistic.objective, realistic.objects, realistic.budget) == (
+        "realistic",
+        "robust",
+        3,
+        200,
+    )
+    assert realistic.refiners == ("learned", "cem", "dqn", "random") and realistic.robust.centre_budget == 0
+    assert realistic.refiner_config("dqn").max_steps == 4
+    assert (paper.sim.world, paper.objective, paper.objects, paper.budget) == ("paper", "paper", 12, 300)
+    assert paper.refiners == ("dqn", "cem", "hill", "random") and paper.refiner_config("dqn").max_steps == 30
+
+
 def _missing(tmp_path):
     return str(tmp_path / "missing.obj")
 

@@ -166,11 +166,7 @@ def test_plan_returns_grasps_that_hold_the_true_object(box_capture):
     result = CliRunner().invoke(app, [*args, "--json"])
     assert result.exit_code == 0, result.output
     plan = json.loads(result.stdout)
-    # The default method asks the network first; no model of robust success ships for the paper world, so the
-    # reconstruction judges the capture and the plan says why.
-    assert plan["world"] == "paper" and plan["method"] == "auto"
-    assert plan["fallback"].startswith("no learned model of robust success ships for the paper world")
-    assert plan["reconstruction"] is not None and "network" in plan["seconds"]
+    assert plan["world"] == "paper" and plan["method"] == "reconstruct" and plan["fallback"] is None
     assert 1 <= len(plan["grasps"]) <= 2
     assert (folder / "out" / "overlay.png").is_file()
     assert json.loads((folder / "out" / "plan.json").read_text())["grasps"] == plan["grasps"]
@@ -195,7 +191,7 @@ def test_plan_returns_grasps_that_hold_the_true_object(box_capture):
 @pytest.mark.parametrize(
     ("option", "value", "message"),
     [
-        ("--method", "magic", "--method 'magic': choose one of auto, reconstruct, network, both"),
+        ("--method", "magic", "--method 'magic': choose one of reconstruct, network, network-first, both"),
         ("--extrinsics", "{folder}/missing.json", "{folder}/missing.json: no such extrinsics file"),
         ("--depth", "{folder}/table.npy", "{folder}/table.npy: no object stands above the table plane"),
     ],
@@ -246,15 +242,15 @@ def test_the_network_method_plans_with_the_shipped_realistic_model_silently(box_
     )
 
 
-def test_auto_plans_with_the_network_where_it_can_judge_the_capture(box_capture):
+def test_network_first_plans_with_the_network_where_it_can_judge_the_capture(box_capture):
     from grasprefine.planning import PlanConfig, plan_capture
 
     sim, _ = box_capture
     capture = overhead_capture(sim)
     network = plan_capture(capture, PlanConfig(method="network", top=2))
-    auto = plan_capture(capture, PlanConfig(top=2))
-    assert auto.method == "auto" and auto.fallback is None and auto.reconstruction is None
-    assert [g.to_dict() for g in auto.grasps] == [g.to_dict() for g in network.grasps]
+    first = plan_capture(capture, PlanConfig(method="network-first", top=2))
+    assert first.method == "network-first" and first.fallback is None and first.reconstruction is None
+    assert [g.to_dict() for g in first.grasps] == [g.to_dict() for g in network.grasps]
 
 
 @pytest.mark.parametrize(("tilt_deg", "refused"), [(5.0, False), (15.0, True)])
@@ -272,7 +268,7 @@ def test_the_network_refuses_a_view_not_from_above(box_capture, tilt_deg, refuse
         check_overhead(overhead_capture(sim), plane)
 
 
-def test_auto_gives_a_view_the_network_refuses_to_the_reconstruction(box_capture, monkeypatch):
+def test_network_first_gives_the_reconstruction_a_capture_the_network_cannot_judge(box_capture, monkeypatch):
     from grasprefine.planning import Plan, PlanConfig, plan_capture
     from grasprefine.planning import plan as planning
     from grasprefine.planning.network import NotOverheadError
@@ -280,14 +276,26 @@ def test_auto_gives_a_view_the_network_refuses_to_the_reconstruction(box_capture
     def tilted(capture, plane):
         raise NotOverheadError(capture.source, "the camera looks 15° away from straight down")
 
-    reconstructed = Plan("auto", "realistic", (), 4, {"pieces": 1}, seconds={"total": 2.0})
+    reconstructed = Plan("network-first", "realistic", (), 4, {"pieces": 1}, seconds={"total": 2.0})
     monkeypatch.setattr(planning, "check_overhead", tilted)
     monkeypatch.setattr(planning, "plan_with_reconstruction", lambda inputs: reconstructed)
     sim, _ = box_capture
-    plan = plan_capture(overhead_capture(sim), PlanConfig())
+    plan = plan_capture(overhead_capture(sim), PlanConfig(method="network-first"))
     assert plan.fallback == "the camera looks 15° away from straight down"
     assert plan.candidates == 4 and plan.reconstruction == {"pieces": 1}
     assert plan.seconds["total"] == pytest.approx(2.0 + plan.seconds["network"]) and plan.seconds["network"] > 0
+
+
+def test_network_first_plans_by_reconstruction_in_a_world_without_a_model_and_says_why(box_capture):
+    from grasprefine.planning import PlanConfig, plan_capture
+    from grasprefine.sim import SimConfig
+
+    sim, _ = box_capture
+    config = PlanConfig(method="network-first", top=1, budget=0)
+    plan = plan_capture(overhead_capture(sim), config, SimConfig(world="paper"))
+    assert plan.fallback.startswith("no learned model of robust success ships for the paper world")
+    assert plan.reconstruction is not None and plan.grasps[0].judged_by == "simulation on the reconstruction"
+    assert plan.to_dict()["fallback"] == plan.fallback and "network" in plan.seconds
 
 
 def test_the_network_method_judges_on_the_capture_alone(box_capture):

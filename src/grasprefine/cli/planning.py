@@ -55,7 +55,8 @@ def plan(
     top: Annotated[int, typer.Option(min=1, help="Grasps to return, best first.")] = PlanConfig.top,
     seed: Annotated[int, typer.Option(min=0, help="Seed of the uncertainty samples and the refiner.")] = 0,
     model: Annotated[
-        Path | None, typer.Option(help="Learned model of --method auto/network/both (default: the shipped one).")
+        Path | None,
+        typer.Option(help="Learned model of --method network/network-first/both (default: the shipped one)."),
     ] = None,
     mass_kg: Annotated[
         float | None,
@@ -83,7 +84,7 @@ def plan(
     if refiner not in REFINERS:
         fail(f"--refiner {refiner!r}: choose one of {names_of(REFINERS)}")
     if model is not None and method == "reconstruct":
-        fail(f"--model {model}: only --method auto, network and both judge by a learned model")
+        fail(f"--model {model}: only --method network, network-first and both judge by a learned model")
     for option, value in (("--mass-kg", mass_kg), ("--friction", friction)):
         if value is not None and not value > 0:
             fail(f"{option} {value:g}: must be positive")

@@ -32,7 +32,7 @@ from grasprefine.cli.common import (
     world_objective,
 )
 from grasprefine.pipeline import RefineMode, RunConfig
-from grasprefine.pipeline.demo import DEMO_BUDGET, DEMO_OBJECTS, demo_config
+from grasprefine.pipeline.demo import DEMO_SIZES, demo_config
 from grasprefine.pipeline.executors import EXECUTORS
 from grasprefine.robots import ROBOTS
 from grasprefine.sim.worlds import COMMAND_WORLD, WORLDS
@@ -123,19 +123,33 @@ def run(
     )
 
 
+def _by_objective(figure: Any) -> str:
+    """One figure of the demo's size under each objective, for a help text."""
+    return ", ".join(f"{figure(size)} under {objective}" for objective, size in DEMO_SIZES.items())
+
+
 @command
 def demo(
     out: Annotated[Path, typer.Option("--out", help="Run folder of the demo.")] = Path("runs/demo"),
-    objects: Annotated[int, typer.Option(min=1, help="urdfs objects.")] = DEMO_OBJECTS,
-    budget: Annotated[int, typer.Option(min=3, help="Simulated trials per refinement.")] = DEMO_BUDGET,
+    objects: Annotated[
+        int | None,
+        typer.Option(min=1, help=f"urdfs objects (default: {_by_objective(lambda size: size.objects)})."),
+    ] = None,
+    budget: Annotated[
+        int | None,
+        typer.Option(
+            min=3, help=f"Simulated trials per refinement (default: {_by_objective(lambda size: size.budget)})."
+        ),
+    ] = None,
     world: WorldOpt = COMMAND_WORLD,
     objective: ObjectiveOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """A small run on built-in objects: every refiner on a failed candidate of each object, reduced budget."""
+    """A small run on built-in objects: the refiners on a failed candidate of each object, reduced budgets (in the
+    realistic world, judged by robust success: 3 objects, no centre phase, ≈ 1.5 min on 2 cores)."""
     if out.exists() and not out.is_dir():
         fail(f"--out {out}: exists and is not a folder")
-    settings = demo_config(objects, budget, world_objective(objective, checked_world(world)))
+    settings = demo_config(world_objective(objective, checked_world(world)), objects, budget)
     settings = dataclasses.replace(settings, sim=sim_config(settings.sim.camera.backend, world))
     _run_and_report(settings, out, as_json, comparison=True)
 

@@ -1,34 +1,72 @@
-"""``grasprefine demo``: a small run on built-in objects that exercises every refiner within minutes."""
+"""``grasprefine demo``: a small run on built-in objects that exercises the refiners within a minute or two."""
 
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
+from grasprefine.objectives import PaperObjective, RobustObjective
 from grasprefine.pipeline.config import RefineMode, RunConfig
 
-DEMO_OBJECTS = 12
-"""urdfs objects of the demo."""
-DEMO_BUDGET = 300
-"""Simulated trials per refinement in the demo."""
-DEMO_REFINERS = ("dqn", "cem", "hill", "random")
-"""The refiners the demo runs on each object: the DQN and the search baselines."""
-DEMO_DQN_STEPS = 30
-"""The demo's DQN episodes are 30 steps (at most 90 simulated trials), so its budget holds several episodes."""
+
+@dataclass(frozen=True)
+class DemoSize:
+    """How large the demo is under one objective.
+
+    Attributes:
+        objects: urdfs objects.
+        budget: simulated trials per refinement (under ``robust``: uncertainty samples).
+        refiners: the refiners run on a failed candidate of each object.
+        dqn_steps: steps of one DQN episode, so that its budget holds several episodes (a reward curve).
+        centre_budget: under ``robust``, samples of the centre phase after a search's success (None: the
+            objective's default).
+    """
+
+    objects: int
+    budget: int
+    refiners: tuple[str, ...]
+    dqn_steps: int
+    centre_budget: int | None = None
+
+
+DEMO_SIZES: dict[str, DemoSize] = {
+    # 12 objects, the DQN in 30-step episodes (at most 90 trials each): ≈ 1 min on 2 cores.
+    PaperObjective.name: DemoSize(12, 300, ("dqn", "cem", "hill", "random"), 30),
+    # A robust estimate costs 10–50 uncertainty samples (≈ 0.13 s each on a core), so the realistic world's demo
+    # is smaller: 3 objects, 200 samples per refinement, the DQN in 4-step episodes (3–4 episodes), no centre
+    # phase (up to 600 samples more per success). Measured: 89 s on 2 cores, 2 of the 3 objects refined.
+    RobustObjective.name: DemoSize(3, 200, ("learned", "cem", "dqn", "random"), 4, centre_budget=0),
+}
+"""The demo's size under each objective."""
 
 _DEFAULTS = RunConfig()
 
 
 def demo_config(
-    objects: int = DEMO_OBJECTS, budget: int = DEMO_BUDGET, objective: str = _DEFAULTS.objective
+    objective: str = _DEFAULTS.objective, objects: int | None = None, budget: int | None = None
 ) -> RunConfig:
-    """The demo's run: urdfs objects, every refiner on a failed candidate, a small budget, and a DQN with short
-    episodes (so its reward curve spans several episodes within the budget)."""
-    dqn = dataclasses.replace(_DEFAULTS.refiner_config("dqn"), max_steps=DEMO_DQN_STEPS)
+    """The demo's run under ``objective`` (:data:`DEMO_SIZES`; ``objects`` and ``budget`` in place of its size's
+    where given): urdfs objects, its refiners on a failed candidate of each, a DQN with short episodes (so its
+    reward curve spans several episodes within the budget).
+
+    Raises:
+        ValueError: ``objective`` has no demo size.
+    """
+    if objective not in DEMO_SIZES:
+        raise ValueError(f"the demo has no size for the {objective!r} objective; choose one of {', '.join(DEMO_SIZES)}")
+    size = DEMO_SIZES[objective]
+    dqn = dataclasses.replace(_DEFAULTS.refiner_config("dqn"), max_steps=size.dqn_steps)
+    objective_settings = {}
+    if size.centre_budget is not None:
+        objective_settings[objective] = dataclasses.replace(
+            _DEFAULTS.objective_settings[objective], centre_budget=size.centre_budget
+        )
     return RunConfig(
-        objects=objects,
-        refiners=DEMO_REFINERS,
+        objects=size.objects if objects is None else objects,
+        refiners=size.refiners,
         refine=RefineMode.FAILED.value,
-        budget=budget,
+        budget=size.budget if budget is None else budget,
         refiner_settings={"dqn": dqn},
         objective=objective,
+        objective_settings=objective_settings,
     )

@@ -2,13 +2,13 @@
 
 Four methods (:data:`METHODS`):
 
-* ``auto`` (the default): ``network``, and ``reconstruct`` for a capture the network cannot judge (no model for
-  the world, no labeller candidate on the capture to start from, a view not from above);
-* ``reconstruct``: the capture becomes a 2.5D solid (:mod:`.reconstruct`), dropped, as it was seen, into the
-  chosen world; the labeller's candidates on its overhead image are judged by the robust objective in the
-  labeller's order (each a sequential estimate over the uncertainty model's samples) until ``top`` of them are
-  robust successes; when none is, the best one is refined (CEM by default) and verified on fresh samples;
+* ``reconstruct`` (the default): the capture becomes a 2.5D solid (:mod:`.reconstruct`), dropped, as it was
+  seen, into the chosen world; the labeller's candidates on its overhead image are judged by the robust objective
+  in the labeller's order (each a sequential estimate over the uncertainty model's samples) until ``top`` of them
+  are robust successes; when none is, the best one is refined (CEM by default) and verified on fresh samples;
 * ``network``: the learned model of robust success judges grasps on crops of the capture (:mod:`.network`);
+* ``network-first``: ``network``, and ``reconstruct`` for a capture the network cannot judge (no model for the
+  world, no labeller candidate on the capture to start from, a view not from above);
 * ``both``: the network's best proposals, judged on the reconstruction as ``reconstruct`` judges candidates.
 
 Every grasp is mapped back into the capture: its rectangle in the capture's pixels, its pose in the camera
@@ -95,7 +95,7 @@ class PlanConfig:
         decomposition: CoACD's settings for the solid.
     """
 
-    method: str = "auto"
+    method: str = "reconstruct"
     refiner: str = "cem"
     budget: int = 300
     top: int = 3
@@ -223,8 +223,8 @@ class Plan:
             assumed), ``pieces``, ``mesh`` (its file).
         assumptions: what the judgement cannot know.
         seconds: wall time per stage.
-        fallback: under ``auto``, why the network could not judge the capture, which the reconstruction then did
-            (None: the network did, or another method was asked for).
+        fallback: under ``network-first``, why the network could not judge the capture, which the reconstruction
+            then did (None: the network did, or another method was asked for).
     """
 
     method: str
@@ -597,9 +597,10 @@ def plan_with_network(inputs: PlanInputs) -> Plan:
     return Plan(config.method, inputs.sim_config.world, tuple(grasps), len(grasps), None, assumed, seconds)
 
 
-def plan_automatically(inputs: PlanInputs) -> Plan:
-    """``auto``: :func:`plan_with_network`, and :func:`plan_with_reconstruction` for a capture the network cannot
-    judge (the plan's ``fallback`` says why; the network's attempt is timed as ``seconds["network"]``).
+def plan_network_first(inputs: PlanInputs) -> Plan:
+    """``network-first``: :func:`plan_with_network`, and :func:`plan_with_reconstruction` for a capture the
+    network cannot judge (the plan's ``fallback`` says why; the network's attempt is timed as
+    ``seconds["network"]``).
 
     Raises:
         CaptureError, PlanError: as :func:`plan_with_reconstruction` where the network could not plan.
@@ -626,15 +627,15 @@ class PlanMethod:
 
 
 METHODS: dict[str, PlanMethod] = {
-    "auto": PlanMethod(
-        "network, and reconstruct for a capture the network cannot judge (no model, no candidate, tilted view)",
-        plan_automatically,
-    ),
     "reconstruct": PlanMethod(
         "a 2.5D model of the object from the capture, robust refinement in simulation on it", plan_with_reconstruction
     ),
     "network": PlanMethod(
         "the learned model of the world's robust success on crops of the capture, no simulation", plan_with_network
+    ),
+    "network-first": PlanMethod(
+        "network, and reconstruct for a capture the network cannot judge (no model, no candidate, tilted view)",
+        plan_network_first,
     ),
     "both": PlanMethod(
         "the network's best proposals, judged by robust estimates on the reconstruction", plan_with_both
