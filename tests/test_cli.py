@@ -351,21 +351,8 @@ def test_evaluate_fallback_tries_every_fallback_candidate(tmp_path):
 
 
 def test_run_fallback_is_a_saved_setting(tmp_path):
-    args = [
-        "run",
-        "--world",
-        "paper",
-        "--out",
-        str(tmp_path),
-        "--objects",
-        "1",
-        "--refiners",
-        "random",
-        "--budget",
-        "6",
-        "--workers",
-        "1",
-    ]
+    args = ["run", "--out", str(tmp_path), "--objects", "1", "--refiners", "random", "--budget", "6", "--workers", "1"]
+    args += ["--world", "paper"]
     result = runner.invoke(app, [*args, "--fallback", "--json"])
     assert result.exit_code in {0, 1}, result.output
     assert json.loads((tmp_path / "config.json").read_text())["labeler"]["fallback"] is True

@@ -363,7 +363,8 @@ def refine(
             else ""
         )
         return [
-            f"{obj} ({simulation.world} world, {objective} objective): {refiner} from {start.as_tuple()} "
+            f"{obj} ({simulation.world} world, {objective} objective): {refiner} from "
+            f"{tuple(round(v, 2) for v in start.as_tuple())} "
             f"(score {result.start_result.score:+.3f})",
             f"  best {tuple(round(v, 2) for v in result.best.as_tuple())}: score {result.best_result.score:+.3f}, "
             f"verified {'success' if result.verified_success else 'failure'} {verified}",
