@@ -4,7 +4,7 @@
     python benchmarks/capture_only.py --urdfs 800:820 --kit DIR --kit-objects 10 --out out/capture-only
     python benchmarks/capture_only.py --urdfs 800:812 --methods network,both --no-given --no-oracle --out out/co
     python benchmarks/capture_only.py --urdfs 812:832 --kit DIR --kit-first 4 --kit-objects 8 \\
-        --methods auto,reconstruct --no-given --out out/co
+        --methods network-first,reconstruct --no-given --out out/co
 
 Per unseen test object (urdfs 800–999, any mesh):
 

@@ -208,7 +208,19 @@ def test_evaluate_and_refine_run_in_pybullet_from_the_command_line(tmp_path):
     payload = json.loads(evaluated.stdout)
     assert payload["class"] == "graspable" and payload["candidates"]
     assert all(len(c["outcomes"]) == 3 for c in payload["candidates"])
-    args = ["refine", "box:0.2x0.03x0.03", "--rect", "320", "255", "60", "40", "--engine", "pybullet"]
+    args = [
+        "refine",
+        "--world",
+        "paper",
+        "box:0.2x0.03x0.03",
+        "--rect",
+        "320",
+        "255",
+        "60",
+        "40",
+        "--engine",
+        "pybullet",
+    ]
     refined = runner.invoke(app, [*args, "--refiner", "cem", "--budget", "60", "--json"])
     assert refined.exit_code == 0, refined.output
     result = json.loads(refined.stdout)

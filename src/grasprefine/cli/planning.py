@@ -25,11 +25,8 @@ from grasprefine.cli.common import (
 )
 from grasprefine.labeling.capture import Capture
 from grasprefine.planning import METHODS, Plan, PlanConfig
-from grasprefine.sim.worlds import WORLDS
+from grasprefine.sim.worlds import COMMAND_WORLD, WORLDS
 from grasprefine.viz import depth_to_rgb
-
-PLAN_WORLD = "realistic"
-"""The world ``plan`` judges grasps in unless told: the one with a sensor, sourced materials and a carry."""
 
 
 @command
@@ -66,8 +63,8 @@ def plan(
         float | None, typer.Option(help="The object's sliding friction if known; default: the world's material.")
     ] = None,
     world: Annotated[
-        str, typer.Option(help=f"World the grasps are judged in: {names_of(WORLDS)} (default {PLAN_WORLD}).")
-    ] = PLAN_WORLD,
+        str, typer.Option(help=f"World the grasps are judged in: {names_of(WORLDS)} (default {COMMAND_WORLD}).")
+    ] = COMMAND_WORLD,
     gripper: GripperOpt = DEFAULTS.sim.gripper.model,
     grip_force: GripForceOpt = None,
     out: Annotated[Path | None, typer.Option(help="Folder for overlay.png and plan.json.")] = None,
@@ -181,7 +178,7 @@ def serve(
     max_request_mb: Annotated[float, typer.Option(min=0.001, help="Largest request body, MiB.")] = 16.0,
     world: Annotated[
         str, typer.Option(help=f"Default world of the plans: {names_of(WORLDS)} (a request may choose).")
-    ] = PLAN_WORLD,
+    ] = COMMAND_WORLD,
     gripper: GripperOpt = DEFAULTS.sim.gripper.model,
     grip_force: GripForceOpt = None,
 ) -> None:
