@@ -74,7 +74,8 @@ def test_rerun_skips_finished_objects_and_refuses_other_settings(tmp_path):
     messages = []
     run_experiment(config, tmp_path, workers=1, echo=messages.append)
     assert _content(tmp_path) == first and "already stored" in messages[0]
-    with pytest.raises(ValueError, match="other settings"):
+    named = r'other settings \(budget: 60 in the run, 99 asked; refiners: \["cem"\] in the run, \["dqn", "cem"\]'
+    with pytest.raises(ValueError, match=named):  # the settings that differ, top-level ones first
         run_experiment(RunConfig(**{**SMALL, "objects": 2, "budget": 99}), tmp_path, workers=1)
     store = ResultStore(tmp_path / RESULTS_FILE)
     store.set_meta(PHYSICS_KEY, "0123456789abcdef")  # as if the world's definition had changed since

@@ -87,7 +87,7 @@ COMMANDS = {
     "export": ["export", "{run}", "--frame", "robot"],
     "run (resume)": [
         *("run", "--out", "{run}", "--objects", "2", "--refiners", "cem"),
-        *("--refine", "failed", "--budget", "30", "--workers", "1"),
+        *("--refine", "failed", "--budget", "30", "--workers", "1", "--world", "paper"),
     ],
 }
 """Every command that reads a run folder, with ``{run}`` the damaged folder (``{good}`` an intact one)."""
