@@ -135,6 +135,50 @@ def test_the_demo_runs_in_the_realistic_world_sized_for_robust_success_unless_to
     assert paper.refiners == ("dqn", "cem", "hill", "random") and paper.refiner_config("dqn").max_steps == 30
 
 
+def test_run_without_a_world_runs_in_the_realistic_one_judged_by_robust_success(tmp_path, monkeypatch):
+    from grasprefine.cli import runs
+
+    made = []
+    monkeypatch.setattr(runs, "_run_and_report", lambda settings, *args, **kwargs: made.append(settings))
+    args = ["run", "--out", str(tmp_path), "--objects", "2", "--budget", "100"]
+    for extra in ([], ["--world", "paper"], ["--objective", "paper"]):
+        assert runner.invoke(app, [*args, *extra]).exit_code == 0
+    assert [(s.sim.world, s.objective) for s in made] == [
+        ("realistic", "robust"),
+        ("paper", "paper"),
+        ("realistic", "paper"),
+    ]
+
+
+def test_dataset_grasps_labels_robust_success_in_a_world_judged_by_it_and_train_learns_it(tmp_path, monkeypatch):
+    from grasprefine.learning import dataset, training
+
+    built = []
+
+    def build(out, specs, config, simulation, **kwargs):
+        built.append((simulation.world, config.robust is not None))
+        raise dataset.DatasetError("stopped here")
+
+    monkeypatch.setattr(dataset, "build_dataset", build)
+    for extra in ([], ["--world", "paper"], ["--no-robust"]):
+        runner.invoke(app, ["dataset", "grasps", "--out", str(tmp_path / "d"), "--urdfs", "0:1", *extra])
+    assert built == [("realistic", True), ("paper", False), ("realistic", False)]
+    objectives = []
+
+    def learn(folder, config, seed):
+        objectives.append(config.objective)
+        raise ValueError("stopped here")
+
+    monkeypatch.setattr(training, "train", learn)
+    for robust in (None, {"target_p": 0.9}):
+        folder = tmp_path / f"data-{robust is not None}"
+        folder.mkdir()
+        manifest = {"format": dataset.FORMAT, "dataset_config": {"robust": robust}}
+        (folder / "manifest.json").write_text(json.dumps(manifest))
+        runner.invoke(app, ["train", "--data", str(folder), "--out", str(tmp_path / "m")])
+    assert objectives == ["paper", "robust"]
+
+
 def _missing(tmp_path):
     return str(tmp_path / "missing.obj")
 

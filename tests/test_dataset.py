@@ -106,8 +106,13 @@ def test_a_dataset_is_never_extended_under_other_physics_or_settings(tiny):
     physics = SimConfig(physics=dataclasses.replace(SimConfig().physics, timestep=0.001))
     with pytest.raises(DatasetError, match="digest"):
         build_dataset(folder, ["urdfs:1"], TINY, sim_config=physics, seed=5, progress=False)
-    with pytest.raises(DatasetError, match="seed"):
+    with pytest.raises(DatasetError, match="seed: 5 in the folder, 6 asked"):
         build_dataset(folder, ["urdfs:1"], TINY, seed=6, progress=False)
+    from grasprefine.objectives.robust import RobustConfig
+
+    robust = dataclasses.replace(TINY, robust=RobustConfig())  # e.g. the realistic world's robust labels
+    with pytest.raises(DatasetError, match=r'dataset_config\.robust: null in the folder, \{"target_p": 0\.9'):
+        build_dataset(folder, ["urdfs:1"], robust, seed=5, progress=False)
     raycast = SimConfig(camera=dataclasses.replace(SimConfig().camera, backend="raycast"))  # not in the digest
     with pytest.raises(DatasetError, match="camera backend"):
         build_dataset(folder, ["urdfs:1"], TINY, sim_config=raycast, seed=5, progress=False)

@@ -67,6 +67,18 @@ def test_small_run_end_to_end(tmp_path):
     assert (tmp_path / "config.json").is_file()
 
 
+def test_differing_settings_are_named_top_level_first_and_counted_beyond_three():
+    from grasprefine.differences import differing_settings
+
+    kept = {"objective": "paper", "budget": 60, "sim": {"world": "paper", "physics": {"impratio": 10.0}}}
+    asked = {"objective": "robust", "budget": 60, "sim": {"world": "realistic", "physics": {"impratio": 100.0}}}
+    assert differing_settings(kept, {**asked, "seed": 1}, "in the run") == (
+        'objective: "paper" in the run, "robust" asked; seed: unset in the run, 1 asked; '
+        'sim.world: "paper" in the run, "realistic" asked; 1 more'
+    )
+    assert differing_settings(kept, kept, "in the run") == ""
+
+
 def test_rerun_skips_finished_objects_and_refuses_other_settings(tmp_path):
     config = RunConfig(**{**SMALL, "objects": 2, "refiners": ("cem",)})
     run_experiment(config, tmp_path, workers=1, echo=lambda _: None)

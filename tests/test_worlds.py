@@ -95,6 +95,12 @@ def test_a_commands_run_is_in_the_realistic_world_unless_told_and_judged_by_its_
     assert load_config(None).sim.world == "paper" and load_config(None).objective == "paper"
 
 
+def test_every_world_names_a_registered_objective():
+    from grasprefine.objectives import OBJECTIVES
+
+    assert all(world.objective in OBJECTIVES for world in WORLDS.values())
+
+
 def test_a_world_s_objective_is_not_part_of_what_it_simulates():
     from grasprefine.learning.model import load_model, shipped_model_path
 

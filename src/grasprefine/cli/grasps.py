@@ -34,7 +34,8 @@ from grasprefine.sim.engines import ENGINES, make_engine
 from grasprefine.types import GraspRect, Outcome
 
 ROBUST_KEYS = ("samples", "successes", "p", "ci", "mean_score")
-"""The entries of a robust estimate that ``grasp --robust K --json`` prints."""
+"""The entries of a robust estimate that ``grasp --json`` prints (with ``--robust K``, or by default in a world
+judged by robust success)."""
 
 
 @command
@@ -319,10 +320,13 @@ def refine(
         int, typer.Option(min=1, help="Simulated trials allowed (cache hits are free).")
     ] = DEFAULTS.budget,
     refiner_seed: Annotated[int, typer.Option(min=0, help="Seed of the refiner's own randomness.")] = 0,
-    trials: TrialsOpt = DEFAULTS.trials,
+    trials: Annotated[
+        int, typer.Option(min=1, help="Trials per grasp (N) of the paper objective (robust: its samples decide).")
+    ] = DEFAULTS.trials,
     seed: TrialSeedOpt = DEFAULTS.seed,
     stop_score: Annotated[
-        float, typer.Option(help="Stop at a grasp succeeding in all trials with this mean score.")
+        float,
+        typer.Option(help="Paper objective: stop at a grasp succeeding in all trials with this mean score."),
     ] = DEFAULTS.stop_score,
     as_json: JsonOpt = False,
     out: Annotated[

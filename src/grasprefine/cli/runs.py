@@ -54,7 +54,12 @@ def run(
     refine: setting(
         str, f"Objects to refine: {', '.join(RefineMode)} ({RefineMode.UNGRASPABLE} is the paper's)", DEFAULTS.refine
     ) = None,
-    trials: setting(int, "Trials per grasp", DEFAULTS.trials, min=1) = None,
+    trials: setting(
+        int,
+        "Trials per grasp (candidates; under the paper objective also refinement and verification)",
+        DEFAULTS.trials,
+        min=1,
+    ) = None,
     budget: setting(int, "Simulated trials per refinement", DEFAULTS.budget, min=1) = None,
     seed: setting(int, "Seed of the trial perturbations, candidate choice and refiners", DEFAULTS.seed, min=0) = None,
     config: Annotated[Path | None, typer.Option(help="TOML file of settings (command-line options win).")] = None,
@@ -65,7 +70,9 @@ def run(
     world: setting(str, f"Simulation world: {names_of(WORLDS)}", COMMAND_WORLD) = None,
     engine: setting(str, f"Physics engine of the trials: {ENGINE_CHOICES[:-1]}", DEFAULTS.sim.engine) = None,
     gripper: setting(
-        str, f"Gripper, with its datasheet settings ([sim.gripper]): {GRIPPER_CHOICES[:-1]}", DEFAULTS.sim.gripper.model
+        str,
+        f"Gripper, with its datasheet settings (\\[sim.gripper]): {GRIPPER_CHOICES[:-1]}",
+        DEFAULTS.sim.gripper.model,
     ) = None,
     grip_force: setting(
         float, "Squeeze of each finger, newtons, within the gripper's datasheet range", "the gripper's"
@@ -77,7 +84,7 @@ def run(
         bool | None,
         typer.Option(
             "--fallback/--no-fallback",
-            help="Fallback candidates where the published checks leave none ([labeler] fallback; default: off).",
+            help="Fallback candidates where the published checks leave none (\\[labeler] fallback; default: off).",
         ),
     ] = None,
     as_json: JsonOpt = False,
@@ -138,18 +145,20 @@ def demo(
     budget: Annotated[
         int | None,
         typer.Option(
-            min=3, help=f"Simulated trials per refinement (default: {_by_objective(lambda size: size.budget)})."
+            min=3,
+            help="Simulated trials per refinement, at least 100 under robust "
+            f"(default: {_by_objective(lambda size: size.budget)}).",
         ),
     ] = None,
     world: WorldOpt = COMMAND_WORLD,
     objective: ObjectiveOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """A small run on built-in objects: the refiners on a failed candidate of each object, reduced budgets (in the
-    realistic world, judged by robust success: 3 objects, no centre phase, ≈ 1.5 min on 2 cores)."""
+    """A small run on built-in objects: the refiners on a failed candidate of each object, reduced budgets, sized by
+    the objective (robust, the realistic world's: 3 objects, no centre phase, ≈ 1.5–2 min on 2 cores)."""
     if out.exists() and not out.is_dir():
         fail(f"--out {out}: exists and is not a folder")
-    settings = demo_config(world_objective(objective, checked_world(world)), objects, budget)
+    settings = demo_config(world_objective(objective, checked_world(world)), objects=objects, budget=budget)
     settings = dataclasses.replace(settings, sim=sim_config(settings.sim.camera.backend, world))
     _run_and_report(settings, out, as_json, comparison=True)
 

@@ -49,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from grasprefine.differences import differing_settings
 from grasprefine.lattice import STEP, GraspLattice, lattice_around
 from grasprefine.learning.crop import CropConfig, grasp_crops, opening_m
 from grasprefine.objectives.paper import TRIALS, ResultCache, cached_results
@@ -201,7 +202,11 @@ def _open_manifest(folder: Path, header: dict[str, Any]) -> dict[str, Any]:
         wanted, found = _identity(header, header), _identity(manifest, header)
         for key, value in wanted.items():
             if value != found[key]:
-                detail = f"digest {found[key]} ≠ {value}" if key == "settings_digest" else f"its {key} differs"
+                detail = (
+                    f"digest {found[key]} ≠ {value}"
+                    if key == "settings_digest"
+                    else differing_settings({key: found[key]}, {key: value}, "in the folder")
+                )
                 raise DatasetError(f"{folder} holds a dataset built under other settings ({detail}); use a new folder")
         return manifest
     folder.mkdir(parents=True, exist_ok=True)

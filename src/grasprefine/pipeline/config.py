@@ -294,15 +294,15 @@ def load_config(path: Path | None, **overrides: Any) -> RunConfig:
 
 def command_config(path: Path | None, world: str | None = None, **overrides: Any) -> RunConfig:
     """What ``grasprefine run`` runs: :func:`load_config`'s settings, in ``world`` when given, else in the file's
-    ``[sim] world``, else in :data:`~grasprefine.sim.worlds.COMMAND_WORLD`; judged by the objective ``overrides``
-    or the file name, else by the world's own (:attr:`~grasprefine.sim.worlds.World.objective`)."""
+    ``[sim] world``, else in :data:`~grasprefine.sim.worlds.COMMAND_WORLD`; judged by the objective that the
+    ``overrides`` or the file name, else by the world's own (:attr:`~grasprefine.sim.worlds.World.objective`)."""
     values = _renamed(_file_and_overrides(path, overrides))
     sim = values.get("sim", {})
     if not isinstance(sim, dict):
         return run_config(values)  # the error names the setting
     chosen = world or sim.get("world", COMMAND_WORLD)
     values["sim"] = sim | {"world": chosen}
-    if "objective" not in values and chosen in WORLDS:
+    if "objective" not in values and isinstance(chosen, str) and chosen in WORLDS:  # else RunConfig names it
         values["objective"] = WORLDS[chosen].objective
     return run_config(values)
 

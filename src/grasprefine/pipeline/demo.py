@@ -43,7 +43,7 @@ _DEFAULTS = RunConfig()
 
 
 def demo_config(
-    objective: str = _DEFAULTS.objective, objects: int | None = None, budget: int | None = None
+    objective: str = _DEFAULTS.objective, *, objects: int | None = None, budget: int | None = None
 ) -> RunConfig:
     """The demo's run under ``objective`` (:data:`DEMO_SIZES`; ``objects`` and ``budget`` in place of its size's
     where given): urdfs objects, its refiners on a failed candidate of each, a DQN with short episodes (so its

@@ -13,11 +13,11 @@ import sys
 from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
+from grasprefine.differences import differing_settings
 from grasprefine.objects import dataset_objects as folder_objects
 from grasprefine.objects.urdfs import URDF_COUNT
 from grasprefine.pipeline.config import RunConfig, config_from_dict
@@ -85,9 +85,12 @@ def run_experiment(
             check_config_file(out, saved)
             stored = _settings_of(saved)
             if stored != settings:
+                differing = (
+                    "" if stored is None else differing_settings(json.loads(stored), json.loads(settings), "in the run")
+                )
+                named = f" ({differing})" if differing else ""
                 raise ValueError(
-                    f"{out} holds a run with other settings{_differences(stored, settings)}; resume it with its own, "
-                    "or use a new --out"
+                    f"{out} holds a run with other settings{named}; resume it with its own, or use a new --out"
                 )
             _check_physics(out, store.meta(PHYSICS_KEY), config.sim.digest, warn)
             _warn_of_other_versions(store.meta("versions"), warn)
@@ -164,27 +167,6 @@ def _warn_of_other_versions(recorded: str | None, warn: Callable[[str], None]) -
     if moved:
         listed = ", ".join(f"{name} {before} → {now}" for name, (before, now) in moved.items())
         warn(f"warning: this run started under other versions ({listed}); its stored trials are from those")
-
-
-def _differences(stored: str | None, asked: str, most: int = 3) -> str:
-    """The first ``most`` settings (top-level ones first) in which the run's ``stored`` settings and the ``asked``
-    ones differ, as `` (sim.world: "paper" in the run, "realistic" asked)`` (empty when the stored ones no longer
-    load)."""
-    if stored is None:
-        return ""
-
-    def flat(values: Any, prefix: str = "") -> dict[str, Any]:
-        if not isinstance(values, dict):
-            return {prefix: values}
-        return {k: v for key, value in values.items() for k, v in flat(value, f"{prefix}{key}.").items()}
-
-    run, now = flat(json.loads(stored)), flat(json.loads(asked))
-    keys = sorted((k for k in run.keys() | now.keys() if run.get(k) != now.get(k)), key=lambda k: (k.count("."), k))
-    shown = [
-        f"{k.rstrip('.')}: {json.dumps(run.get(k))} in the run, {json.dumps(now.get(k))} asked" for k in keys[:most]
-    ]
-    more = f"; {len(keys) - most} more" if len(keys) > most else ""
-    return f" ({'; '.join(shown)}{more})"
 
 
 def _settings_of(saved: str) -> str | None:

@@ -52,6 +52,7 @@ from grasprefine.refinement import RefinementSession
 from grasprefine.sim import SimConfig
 from grasprefine.sim.engine import Engine
 from grasprefine.sim.engines import make_engine
+from grasprefine.sim.worlds import COMMAND_WORLD
 from grasprefine.types import GraspRect, GraspRefineError, WorldGrasp
 
 if TYPE_CHECKING:
@@ -69,7 +70,11 @@ class PlanError(GraspRefineError):
 
 class NetworkUnavailableError(PlanError):
     """The network cannot judge this capture: no model ships for the world, or the labeller finds no candidate on
-    the capture for its search to start from."""
+    the capture for its search to start from. ``problem`` says which, without the advice the message adds."""
+
+    def __init__(self, problem: str, advice: str = "") -> None:
+        super().__init__(f"{problem}: {advice}" if advice else problem)
+        self.problem = problem
 
 
 @dataclass(frozen=True)
@@ -84,8 +89,8 @@ class PlanConfig:
         mass_kg: the object's mass when the user knows it (weighed), kilograms; None: the world's default
             density times the reconstruction's volume (which the filled hidden side overestimates).
         friction: the object's sliding friction when known; None: the world's default material's.
-        model_path: the learned model of ``network`` and ``both`` (None: the one shipped for the world and the
-            robust objective).
+        model_path: the learned model of ``network``, ``network-first`` and ``both`` (None: the one shipped for
+            the world and the robust objective).
         network: the network's search around the labeller's candidates.
         top: grasps returned, best first; candidates are judged until this many are robust successes.
         seed: seed of the sensor noise, the uncertainty samples and the refiner.
@@ -370,7 +375,7 @@ def plan_capture(
     inputs = PlanInputs(
         capture,
         config,
-        sim_config or SimConfig(world="realistic"),
+        sim_config or SimConfig(world=COMMAND_WORLD),
         extrinsics,
         labeler or LabelerConfig(),
         progress or (lambda _: None),
@@ -536,9 +541,9 @@ def network_model(config: PlanConfig, world: str) -> SavedModel:
     path = config.model_path or shipped_model_path(world, "robust")
     if path is None:
         raise NetworkUnavailableError(
-            f"no learned model of robust success ships for the {world} world yet: give one (plan --model FILE; "
-            f"train it: python benchmarks/train_default.py --world {world} --objective robust --data DIR "
-            "--out DIR), or use the reconstruct method"
+            f"no learned model of robust success ships for the {world} world yet",
+            f"give one (plan --model FILE; train it: python benchmarks/train_default.py --world {world} --objective "
+            "robust --data DIR --out DIR), or use the reconstruct method",
         )
     model = load_model(path)
     check_objective(model.objective, "robust")
@@ -609,7 +614,7 @@ def plan_network_first(inputs: PlanInputs) -> Plan:
     try:
         return plan_with_network(inputs)
     except (NetworkUnavailableError, NotOverheadError) as error:
-        reason = error.problem if isinstance(error, NotOverheadError) else str(error)
+        reason = error.problem
     attempt = time.perf_counter() - started
     inputs.say(f"the network cannot judge this capture ({reason}); reconstructing it instead")
     plan = plan_with_reconstruction(inputs)
