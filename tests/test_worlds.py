@@ -105,7 +105,7 @@ def test_a_world_s_objective_is_not_part_of_what_it_simulates():
     from grasprefine.learning.model import load_model, shipped_model_path
 
     assert (WORLDS["paper"].objective, WORLDS["realistic"].objective) == ("paper", "robust")
-    # The realistic model was trained before worlds named an objective: its physics digest is still the world's.
+    # The shipped realistic model records its world's physics digest, which a world's objective does not enter.
     model = load_model(shipped_model_path("realistic", "robust"))
     assert model.settings_digest == SimConfig(world="realistic").digest
 
