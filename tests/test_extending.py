@@ -147,6 +147,8 @@ class MajorityObjective:
 
     first_success: ClassVar[str] = "a grasp succeeding in most trials"
     check_first_sample: ClassVar[int] = 0
+    default_budget: ClassVar[int] = 300
+    budget_unit: ClassVar[str] = "trials"
     stop_rule: ClassVar[str] = "the first grasp succeeding in most trials"
 
 

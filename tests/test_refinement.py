@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from grasprefine.agents import DEFAULT_BUDGET, REFINERS, CEMConfig, DQNConfig, make_refiner, run_refiner
+from grasprefine.agents import REFINERS, CEMConfig, DQNConfig, make_refiner, run_refiner
 from grasprefine.agents.base import EpisodeLog
 from grasprefine.agents.baselines import HillClimbRefiner
 from grasprefine.cli import app
 from grasprefine.envs import DEFAULT_OBJECT, DEFAULT_START
-from grasprefine.objectives.paper import ResultCache, cache_key
+from grasprefine.objectives.paper import PaperObjective, ResultCache, cache_key
 from grasprefine.plots import refinement_figure
 from grasprefine.refinement import (
     ACTION_DELTAS,
@@ -102,7 +102,7 @@ def test_dqn_is_reproducible_by_seed(bar):
     config = DQNConfig(episodes=2, max_steps=20)  # learning starts at the 32nd step, in episode 2
 
     def run(seed):
-        session = RefinementSession(bar, DEFAULT_START, budget=DEFAULT_BUDGET)
+        session = RefinementSession(bar, DEFAULT_START, budget=PaperObjective.default_budget)
         result = run_refiner(make_refiner("dqn", config), session, seed=seed).to_dict()
         result.pop("wall_s")
         return result
@@ -116,7 +116,7 @@ def test_dqn_is_reproducible_by_seed(bar):
 
 def test_a_result_dates_every_evaluation_and_episode_end_in_trials_and_the_figure_plots_them(bar):
     config = DQNConfig(episodes=3, max_steps=8, early_stop=False)
-    session = RefinementSession(bar, DEFAULT_START, budget=DEFAULT_BUDGET)
+    session = RefinementSession(bar, DEFAULT_START, budget=PaperObjective.default_budget)
     result = run_refiner(make_refiner("dqn", config), session, seed=0)
     spent = result.history_trials
     assert len(spent) == len(result.history) == result.evaluations and spent[-1] == result.trials_used
@@ -135,11 +135,11 @@ def test_a_result_dates_every_evaluation_and_episode_end_in_trials_and_the_figur
 @pytest.mark.parametrize("name", sorted(REFINERS))
 def test_every_refiner_rescues_the_failed_bar_grasp(bar, name):
     # Start 15 px off the bar's centre line and 30° off perpendicular: it fails.
-    session = RefinementSession(bar, DEFAULT_START, budget=DEFAULT_BUDGET)
+    session = RefinementSession(bar, DEFAULT_START, budget=PaperObjective.default_budget)
     result = run_refiner(make_refiner(name), session, seed=0)
     assert not result.start_result.success
     assert result.best_result.success and result.verified_success
-    assert result.trials_used <= DEFAULT_BUDGET
+    assert result.trials_used <= PaperObjective.default_budget
     assert result.trials_to_first_success is not None and result.trials_to_first_success <= result.trials_used
     assert result.verification.trials[0].seed == 0 and result.verification != result.best_result  # fresh trials
 

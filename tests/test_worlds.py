@@ -95,6 +95,23 @@ def test_a_commands_run_is_in_the_realistic_world_unless_told_and_judged_by_its_
     assert load_config(None).sim.world == "paper" and load_config(None).objective == "paper"
 
 
+def test_a_run_that_sets_no_budget_gets_its_objectives(tmp_path):
+    from grasprefine.objectives import PaperObjective, RobustObjective
+    from grasprefine.pipeline import command_config
+
+    assert (PaperObjective.default_budget, RobustObjective.default_budget) == (9000, 1000)
+    assert RunConfig().budget == 9000  # the paper's DQN budget, as every recorded paper-world run used
+    assert RunConfig(objective="robust").budget == 1000
+    assert command_config(None).budget == 1000  # realistic world, robust objective
+    assert command_config(None, "paper").budget == 9000
+    path = tmp_path / "run.toml"
+    path.write_text("budget = 250\n")
+    assert command_config(path).budget == 250  # a budget set is kept, under either objective
+    assert command_config(path, "paper", budget=40).budget == 40  # the option wins over the file
+    with pytest.raises(ValueError, match="needs budget"):
+        RunConfig(objective="robust", budget=50)
+
+
 def test_every_world_names_a_registered_objective():
     from grasprefine.objectives import OBJECTIVES
 

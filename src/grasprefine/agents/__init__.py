@@ -50,8 +50,6 @@ REFINERS: dict[str, RefinerEntry] = {
     ),
 }
 """Registry name → refiner class, config class and description (the name is also the class's ``name``)."""
-DEFAULT_BUDGET = 9000
-"""Simulated trials per refinement: the paper's full DQN budget, 25 episodes × 120 steps × 3 trials."""
 
 
 def make_refiner(name: str, config: Any | None = None) -> Refiner:
@@ -65,7 +63,6 @@ def make_refiner(name: str, config: Any | None = None) -> Refiner:
 
 
 __all__ = [
-    "DEFAULT_BUDGET",
     "REFINERS",
     "CEMConfig",
     "CEMRefiner",

@@ -11,6 +11,7 @@ import typer
 
 from grasprefine.agents import REFINERS
 from grasprefine.cli.common import (
+    BUDGET_DEFAULTS,
     DEFAULTS,
     FallbackOpt,
     JsonOpt,
@@ -317,8 +318,13 @@ def refine(
     rect: rect_option("Start grasp X Y THETA W (pixels, degrees), usually a failed candidate."),
     refiner: Annotated[str, typer.Option(help=f"Refiner: {names_of(REFINERS)}.")] = DEFAULTS.refiners[0],
     budget: Annotated[
-        int, typer.Option(min=1, help="Simulated trials allowed (cache hits are free).")
-    ] = DEFAULTS.budget,
+        int | None,
+        typer.Option(
+            min=1,
+            help=f"Simulated trials (robust: uncertainty samples) allowed; cache hits are free "
+            f"(default: {BUDGET_DEFAULTS}).",
+        ),
+    ] = None,
     refiner_seed: Annotated[int, typer.Option(min=0, help="Seed of the refiner's own randomness.")] = 0,
     trials: Annotated[
         int, typer.Option(min=1, help="Trials per grasp (N) of the paper objective (robust: its samples decide).")
@@ -349,9 +355,15 @@ def refine(
     judged_by = objective_of(objective, trials, stop_score)
     sim = make_engine(obj, simulation)
     start = GraspRect(*rect)
+    budget = judged_by.default_budget if budget is None else budget
     session = RefinementSession(sim, start, judged_by, seed=seed, budget=budget)
     result = run_refiner(make_refiner(refiner), session, seed=refiner_seed)
-    payload = result.to_dict() | {"seed": seed, "refiner_seed": refiner_seed, "world": simulation.world}
+    payload = result.to_dict() | {
+        "seed": seed,
+        "refiner_seed": refiner_seed,
+        "budget": budget,
+        "world": simulation.world,
+    }
     if out is not None:
         from grasprefine.plots import save_refinement_figure
 

@@ -10,6 +10,7 @@ import typer
 
 from grasprefine.agents import REFINERS
 from grasprefine.cli.common import (
+    BUDGET_DEFAULTS,
     DEFAULTS,
     ENGINE_CHOICES,
     GRIPPER_CHOICES,
@@ -60,7 +61,7 @@ def run(
         DEFAULTS.trials,
         min=1,
     ) = None,
-    budget: setting(int, "Simulated trials per refinement", DEFAULTS.budget, min=1) = None,
+    budget: setting(int, "Simulated trials (robust: samples) per refinement", BUDGET_DEFAULTS, min=1) = None,
     seed: setting(int, "Seed of the trial perturbations, candidate choice and refiners", DEFAULTS.seed, min=0) = None,
     config: Annotated[Path | None, typer.Option(help="TOML file of settings (command-line options win).")] = None,
     workers: Annotated[int | None, typer.Option(min=1, help="Worker processes [default: one per core].")] = None,

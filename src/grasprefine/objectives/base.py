@@ -93,12 +93,17 @@ class Objective(Protocol):
         first_success: what a search's first success is, for reports (a phrase).
         check_first_sample: where ``grasprefine robustness`` numbers its uncertainty samples from on a run made
             under this objective: the first one no search or verification of it draws.
+        default_budget: the trial budget of a refinement that sets none (``grasprefine run``, ``refine``): what
+            the objective's searches are designed for.
+        budget_unit: what a budget counts, for reports (``trials``, ``uncertainty samples``).
     """
 
     name: ClassVar[str]
     meaning: ClassVar[str]
     first_success: ClassVar[str]
     check_first_sample: ClassVar[int]
+    default_budget: ClassVar[int]
+    budget_unit: ClassVar[str]
 
     @property
     def min_budget(self) -> int:

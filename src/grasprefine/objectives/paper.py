@@ -110,6 +110,9 @@ class PaperObjective:
     meaning: ClassVar[str] = "success in all N trials (the paper's test)"
     first_success: ClassVar[str] = "a grasp succeeding in all N trials"
     check_first_sample: ClassVar[int] = 0  # it draws no uncertainty samples
+    default_budget: ClassVar[int] = 9000
+    """The paper's full DQN budget: 25 episodes × 120 steps × 3 trials."""
+    budget_unit: ClassVar[str] = "trials"
     trials: int = TRIALS
     stop_score: float = STOP_SCORE
 

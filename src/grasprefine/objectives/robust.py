@@ -380,6 +380,12 @@ class RobustObjective:
     meaning: ClassVar[str] = "robust success under the uncertainty model (docs/robust.md)"
     first_success: ClassVar[str] = "a robust success (on its confirmation samples)"
     check_first_sample: ClassVar[int] = CHECK_FIRST_SAMPLE
+    default_budget: ClassVar[int] = 1000
+    """Uncertainty samples of a search (the centre phase and the verification come on top). At 1,000, CEM
+    verified 10 of 10 failed starts on unseen objects in a median of 537.5 samples, and the learned refiner 9 of
+    10 in 125 (``docs/benchmarks.md``, "Robust refinement on unseen objects"); at the paper's 9,000, one refinement of
+    urdfs:100 in a 300-object run took over 17 minutes."""
+    budget_unit: ClassVar[str] = "uncertainty samples"
     config: RobustConfig = field(default_factory=RobustConfig)
 
     @property

@@ -5,7 +5,7 @@ settings in the table of its registry name::
 
     objects = 300
     refiners = ["dqn", "cem"]
-    budget = 9000
+    budget = 1000
     objective = "robust"     # top-level keys before any table
 
     [sim.gripper]
@@ -30,7 +30,7 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
-from grasprefine.agents import DEFAULT_BUDGET, REFINERS
+from grasprefine.agents import REFINERS
 from grasprefine.grippers import GRIPPERS, GripperConfig, get_gripper
 from grasprefine.labeling import LabelerConfig
 from grasprefine.objectives import (
@@ -80,7 +80,9 @@ class RunConfig:
             ``failed`` (also objects with at least one failed candidate; exercises the refiners on easy datasets).
         trials: trials per grasp (N), for candidates, refinement and verification.
         seed: the run's seed: trial perturbations, the choice of the failed candidate, the refiners' randomness.
-        budget: simulated trials per refinement (cache hits free).
+        budget: simulated trials per refinement (cache hits free); None: the objective's
+            :attr:`~grasprefine.objectives.Objective.default_budget` (``paper``: 9,000 trials, ``robust``: 1,000
+            uncertainty samples).
         stop_score: under ``paper``, a grasp succeeding in all trials with this mean score ends a refinement.
         objective: a name of :data:`~grasprefine.objectives.OBJECTIVES`: ``paper`` (N trials, all must succeed)
             or ``robust`` (robust success over uncertainty samples), for candidates, refinement and verification.
@@ -99,7 +101,7 @@ class RunConfig:
     refine: str = RefineMode.UNGRASPABLE.value
     trials: int = TRIALS
     seed: int = 0
-    budget: int = DEFAULT_BUDGET
+    budget: int | None = None
     stop_score: float = STOP_SCORE
     objective: str = PaperObjective.name
     sim: SimConfig = field(default_factory=SimConfig)
@@ -131,7 +133,10 @@ class RunConfig:
         object.__setattr__(self, "objective_settings", objectives)
         if self.trials < 1:
             raise ValueError(f"trials must be at least 1, got {self.trials}")
-        least = self.make_objective().min_budget  # an unknown objective is a ValueError naming the choices
+        objective = self.make_objective()  # an unknown objective is a ValueError naming the choices
+        if self.budget is None:
+            object.__setattr__(self, "budget", objective.default_budget)
+        least = objective.min_budget
         if self.budget < least:
             raise ValueError(f"the {self.objective} objective needs budget ≥ {least} (what one new grasp may cost)")
 

@@ -78,9 +78,9 @@ def _sections(summary: RunSummary) -> list[_Section]:
         "graspable by geometry when one of them succeeded."
     )
     rescued = (
-        f"Refined: {refined}, from one failed candidate each, with a budget of {config.budget} simulated trials "
-        "(cache hits free); every refined grasp is verified afresh, on trials (or uncertainty samples) no search "
-        "used. "
+        f"Refined: {refined}, from one failed candidate each, with a budget of {config.budget} simulated "
+        f"{judge.budget_unit} (cache hits free); every refined grasp is verified afresh, on "
+        f"{judge.budget_unit} no search used. "
         + summary.denominator_note()
         + " Robust success and transfer are filled by `grasprefine robustness RUN_DIR` and `grasprefine transfer "
         "RUN_DIR` (sections below)."
