@@ -233,11 +233,27 @@ def test_forced_instability_is_a_simulation_error_logged_and_leaves_no_mujoco_lo
     with caplog.at_level("WARNING", logger="grasprefine.mujoco"):
         trial = sim.execute(world, Perturbation(), observer=blow_up)
     assert trial.sim_error is not None and "mjWARN_BADQVEL" in trial.sim_error
+    assert "unstable in the lift" in trial.sim_error  # the phase it happened in: step 300 of the trial, 0.6 s
     assert not trial.success and trial.score == -1.0
     assert any("unstable" in record.getMessage() for record in caplog.records)
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
     # The next trial starts from the settled state again and is clean.
     assert sim.execute(world, Perturbation()).outcome is Outcome.LIFTED_STABLE
+
+
+def test_an_instability_in_the_shake_is_named_as_the_shake_s():
+    # The realistic world's unstable trials come while a slipping object spins in the hand during the shake
+    # (docs/simulator.md); here the shake's first tug is followed by an absurd object velocity.
+    sim = GraspSimulator("box:0.04x0.04x0.04", SimConfig(world="realistic"))
+    world = sim.to_world(rect_at(sim, 0.0, 0.0, 0.0, 0.07))
+
+    def blow_up_when_tugged(data):
+        if data.xfrc_applied[sim.ids.object_body, :3].any():
+            data.qvel[sim.ids.object_qvel] = 1e12
+
+    trial = sim.execute(world, Perturbation(), observer=blow_up_when_tugged)
+    assert trial.sim_error is not None and trial.sim_error.startswith("physics unstable in the shake (MuJoCo")
+    assert not trial.success and trial.score == -1.0 and trial.lost_in is None
 
 
 def test_every_instability_warning_is_checked_per_trial():

@@ -19,6 +19,8 @@ LIFT, HOLD, TRANSPORT, SHAKE = "lift", "hold", "transport", "shake"
 PHASES_OF_A_TRIAL = (LIFT, HOLD, TRANSPORT, SHAKE)
 """The phases in which a grasped object can be lost, in the order a trial runs them (the descent and the close
 come before the object is held)."""
+DESCENT, CLOSE = "descent", "close"
+"""The phases before the object is held (named where the physics became unstable in them)."""
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from grasprefine._mujoco import mujoco, new_warnings, warning_counts
 from grasprefine.geometry import quat_geodesic_angle
 from grasprefine.robots import get_robot
 from grasprefine.robots.base import APPROACH, CARRY
-from grasprefine.sim.carry import HOLD, LIFT, SHAKE, TRANSPORT, ShakeConfig
+from grasprefine.sim.carry import CLOSE, DESCENT, HOLD, LIFT, SHAKE, TRANSPORT, ShakeConfig
 from grasprefine.sim.config import SimConfig, TrialConfig
 from grasprefine.sim.scene import SceneIds
 from grasprefine.sim.trial import (
@@ -89,6 +89,7 @@ class TrialRunner:
         transport = config.settings.transport
         moved = np.zeros((0, 3)) if transport is None else transport.offsets(self._dt)
         self._transport = np.c_[moved, np.zeros(len(moved))]  # x, y, z offsets (metres), yaw unchanged
+        self._unstable_in: str | None = None  # the phase of the trial's first instability warning
 
     def execute(
         self, grasp: WorldGrasp, perturbation: Perturbation, observer: StepObserver | None = None
@@ -99,7 +100,9 @@ class TrialRunner:
             if unreachable is not None:
                 return self._unreachable(unreachable, perturbation)
             touched = self._descend(observer)
+            self._check_stability(DESCENT)
             touched |= self._close(grasp, observer)
+            self._check_stability(CLOSE)
             touched_late, max_z, lost_in = self._lift_hold_and_carry(perturbation.executed(grasp)[2], observer)
             max_lift = float(max_z - self._start_pos[2])
             return self._measure(touched or touched_late, max_lift, lost_in, perturbation, self.config.trial)
@@ -158,6 +161,7 @@ class TrialRunner:
         data.ctrl[ids.pose_actuators] = motion.start
         data.ctrl[ids.opening_actuator] = grasp.opening
         self._warnings_before = warning_counts(data)
+        self._unstable_in = None
         return None
 
     def _move_object(self, perturbation: Perturbation) -> None:
@@ -297,8 +301,15 @@ class TrialRunner:
         contacts flicker step to step, a fallen object's height does not)."""
         return risen(float(self.data.qpos[self._object_z] - self._start_pos[2]), self.config.trial)
 
+    def _check_stability(self, phase: str) -> None:
+        """At the end of ``phase``: note it as the phase the physics became unstable in, if MuJoCo raised its
+        first instability warning of the trial in it."""
+        if self._unstable_in is None and new_warnings(self._warnings_before, self.data):
+            self._unstable_in = phase
+
     def _lost_unless_held(self, phase: str) -> str | None:
         """``phase`` if the gripper does not hold the object up now (:func:`~grasprefine.sim.trial.holding`)."""
+        self._check_stability(phase)
         data, ids = self.data, self.ids
         left, right = _pads_holding(data, self._roles)
         lift = float(data.qpos[self._object_z] - self._start_pos[2])
@@ -331,7 +342,7 @@ class TrialRunner:
         data, ids = self.data, self.ids
         raised = new_warnings(self._warnings_before, data)
         if raised:
-            return f"physics unstable (MuJoCo warning {', '.join(raised)})"
+            return f"physics unstable in the {self._unstable_in} (MuJoCo warning {', '.join(raised)})"
         finite = bool(np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all())
         position, velocity = data.qpos[ids.object_qpos][:3], data.qvel[ids.object_qvel][:3]
         return simulation_error(finite, position, velocity, self._start_pos, self.config.trial)
