@@ -150,7 +150,7 @@ def test_run_without_a_world_runs_in_the_realistic_one_judged_by_robust_success(
     ]
 
 
-def test_run_and_refine_without_a_budget_get_their_objectives(tmp_path, monkeypatch):
+def test_run_and_refine_without_a_budget_or_refiners_get_their_objectives(tmp_path, monkeypatch):
     from grasprefine.cli import runs
 
     made = []
@@ -158,11 +158,13 @@ def test_run_and_refine_without_a_budget_get_their_objectives(tmp_path, monkeypa
     for extra in ([], ["--world", "paper"], ["--world", "paper", "--objective", "robust"], ["--budget", "300"]):
         assert runner.invoke(app, ["run", "--out", str(tmp_path), "--objects", "2", *extra]).exit_code == 0
     assert [s.budget for s in made] == [1000, 9000, 1000, 300]
+    assert [s.refiners for s in made] == [("learned",), ("dqn",), ("learned",), ("learned",)]
     # A centred grasp on a cube succeeds at once, so the paper's 9000 trials cost three.
     refine = ["refine", "--world", "paper", "box:0.05x0.05x0.05", "--rect", "320", "240", "0", "70", "--json"]
-    result = runner.invoke(app, [*refine, "--refiner", "random"])
+    result = runner.invoke(app, refine)
     assert result.exit_code == 0, result.output
-    assert (json.loads(result.output)["budget"], json.loads(result.output)["trials_used"]) == (9000, 3)
+    payload = json.loads(result.output)
+    assert (payload["refiner"], payload["budget"], payload["trials_used"]) == ("dqn", 9000, 3)
 
 
 def test_dataset_grasps_labels_robust_success_in_a_world_judged_by_it_and_train_learns_it(tmp_path, monkeypatch):

@@ -149,6 +149,7 @@ class MajorityObjective:
     check_first_sample: ClassVar[int] = 0
     default_budget: ClassVar[int] = 300
     budget_unit: ClassVar[str] = "trials"
+    default_refiners: ClassVar[tuple[str, ...]] = ("random",)
     stop_rule: ClassVar[str] = "the first grasp succeeding in most trials"
 
 

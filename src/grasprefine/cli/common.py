@@ -29,6 +29,8 @@ DEFAULTS = RunConfig()
 """The run configuration's defaults, quoted in the help texts."""
 BUDGET_DEFAULTS = ", ".join(f"{make_objective(name).default_budget} under {name}" for name in OBJECTIVES)
 """Each objective's default refinement budget, for help texts."""
+REFINER_DEFAULTS = ", ".join(f"{','.join(make_objective(name).default_refiners)} under {name}" for name in OBJECTIVES)
+"""Each objective's default refiners, for help texts."""
 
 
 def names_of(registry: dict[str, Any]) -> str:

@@ -13,6 +13,7 @@ from grasprefine.agents import REFINERS
 from grasprefine.cli.common import (
     BUDGET_DEFAULTS,
     DEFAULTS,
+    REFINER_DEFAULTS,
     FallbackOpt,
     JsonOpt,
     ObjectArg,
@@ -316,7 +317,9 @@ def evaluate(
 def refine(
     obj: ObjectArg,
     rect: rect_option("Start grasp X Y THETA W (pixels, degrees), usually a failed candidate."),
-    refiner: Annotated[str, typer.Option(help=f"Refiner: {names_of(REFINERS)}.")] = DEFAULTS.refiners[0],
+    refiner: Annotated[
+        str | None, typer.Option(help=f"Refiner: {names_of(REFINERS)} (default: {REFINER_DEFAULTS}).")
+    ] = None,
     budget: Annotated[
         int | None,
         typer.Option(
@@ -356,6 +359,7 @@ def refine(
     sim = make_engine(obj, simulation)
     start = GraspRect(*rect)
     budget = judged_by.default_budget if budget is None else budget
+    refiner = judged_by.default_refiners[0] if refiner is None else refiner
     session = RefinementSession(sim, start, judged_by, seed=seed, budget=budget)
     result = run_refiner(make_refiner(refiner), session, seed=refiner_seed)
     payload = result.to_dict() | {

@@ -15,6 +15,7 @@ from grasprefine.cli.common import (
     ENGINE_CHOICES,
     GRIPPER_CHOICES,
     OBJECTIVE_CHOICES,
+    REFINER_DEFAULTS,
     WORLD_OBJECTIVES,
     JsonOpt,
     ObjectiveOpt,
@@ -51,7 +52,7 @@ def run(
     dataset: setting(str, "urdfs, a folder of URDF objects or of .obj/.stl/.ply meshes", DEFAULTS.dataset) = None,
     objects: setting(int, "Objects sampled from the dataset", DEFAULTS.objects, min=1) = None,
     sample_seed: setting(int, "Seed of the object sample", DEFAULTS.sample_seed, min=0) = None,
-    refiners: setting(str, f"Comma-separated refiners of {names_of(REFINERS)}", ",".join(DEFAULTS.refiners)) = None,
+    refiners: setting(str, f"Comma-separated refiners of {names_of(REFINERS)}", REFINER_DEFAULTS) = None,
     refine: setting(
         str, f"Objects to refine: {', '.join(RefineMode)} ({RefineMode.UNGRASPABLE} is the paper's)", DEFAULTS.refine
     ) = None,

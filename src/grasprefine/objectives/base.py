@@ -96,6 +96,8 @@ class Objective(Protocol):
         default_budget: the trial budget of a refinement that sets none (``grasprefine run``, ``refine``): what
             the objective's searches are designed for.
         budget_unit: what a budget counts, for reports (``trials``, ``uncertainty samples``).
+        default_refiners: registry names of the refiners a run or ``refine`` uses when none is named: the ones
+            designed for ``default_budget`` of this objective.
     """
 
     name: ClassVar[str]
@@ -104,6 +106,7 @@ class Objective(Protocol):
     check_first_sample: ClassVar[int]
     default_budget: ClassVar[int]
     budget_unit: ClassVar[str]
+    default_refiners: ClassVar[tuple[str, ...]]
 
     @property
     def min_budget(self) -> int:

@@ -113,6 +113,8 @@ class PaperObjective:
     default_budget: ClassVar[int] = 9000
     """The paper's full DQN budget: 25 episodes × 120 steps × 3 trials."""
     budget_unit: ClassVar[str] = "trials"
+    default_refiners: ClassVar[tuple[str, ...]] = ("dqn",)
+    """The paper's per-object DQN."""
     trials: int = TRIALS
     stop_score: float = STOP_SCORE
 

@@ -386,6 +386,11 @@ class RobustObjective:
     10 in 125 (``docs/benchmarks.md``, "Robust refinement on unseen objects"); at the paper's 9,000, one refinement of
     urdfs:100 in a 300-object run took over 17 minutes."""
     budget_unit: ClassVar[str] = "uncertainty samples"
+    default_refiners: ClassVar[tuple[str, ...]] = ("learned",)
+    """The learned refiner, the one built for a handful of robust estimates: at 1,000 samples it verified 9 of 10
+    unseen starts in a median of 125. The DQN's episodes need thousands of grasps (a random walk at 1,000
+    samples); CEM, the model-free reference, verified 10 of 10 but in a median of 537.5 (``--refiners
+    learned,cem`` compares them)."""
     config: RobustConfig = field(default_factory=RobustConfig)
 
     @property

@@ -75,7 +75,9 @@ class RunConfig:
             or a folder of ``.obj``/``.stl``/``.ply`` meshes.
         objects: how many objects to sample from the dataset (None: all).
         sample_seed: seed of the object sample.
-        refiners: refiners to run on each object to refine, by registry name.
+        refiners: refiners to run on each object to refine, by registry name; None: the objective's
+            :attr:`~grasprefine.objectives.Objective.default_refiners` (``paper``: ``dqn``, ``robust``:
+            ``learned``).
         refine: a :class:`RefineMode` value: ``ungraspable`` (the paper: objects whose candidates all fail) or
             ``failed`` (also objects with at least one failed candidate; exercises the refiners on easy datasets).
         trials: trials per grasp (N), for candidates, refinement and verification.
@@ -97,7 +99,7 @@ class RunConfig:
     dataset: str = "urdfs"
     objects: int | None = 300
     sample_seed: int = 0
-    refiners: tuple[str, ...] = ("dqn",)
+    refiners: tuple[str, ...] | None = None
     refine: str = RefineMode.UNGRASPABLE.value
     trials: int = TRIALS
     seed: int = 0
@@ -110,6 +112,8 @@ class RunConfig:
     objective_settings: dict[str, Any] = field(default_factory=_objective_defaults)
 
     def __post_init__(self) -> None:
+        if self.refiners is None:  # an unknown objective is a ValueError naming the choices
+            object.__setattr__(self, "refiners", make_objective(self.objective).default_refiners)
         unknown = [r for r in self.refiners if r not in REFINERS]
         if unknown:
             raise ValueError(f"unknown refiner(s) {', '.join(unknown)}; choose from {', '.join(REFINERS)}")
