@@ -28,6 +28,7 @@ from grasprefine.objectives.robust import (
 )
 from grasprefine.pipeline import RunConfig, load_config, open_run, run_experiment
 from grasprefine.refinement import BudgetExhaustedError, RefinementSession
+from grasprefine.report.summary import RunSummary
 from grasprefine.sim import GraspSimulator
 from grasprefine.store import CandidateRow, RefinementRow, VerificationTrialRow
 from grasprefine.types import GraspRect
@@ -225,11 +226,17 @@ def test_robust_run_stores_candidate_estimates_and_the_robust_verification(tmp_p
     config = load_config(
         None, objects=1, refiners=("cem",), refine="failed", budget=60, objective="robust", robust=robust
     )
-    run_experiment(config, tmp_path, workers=1, echo=lambda _: None)
+    lines = []
+    run_experiment(config, tmp_path, workers=1, echo=lines.append)
     with open_run(tmp_path) as run:
         candidates = run.store.read(CandidateRow)
         refinements = run.store.read(RefinementRow)
         fresh = run.store.read(VerificationTrialRow)
+        summary = RunSummary.load(run)
+    # The budget is counted in the objective's unit wherever it is shown.
+    assert any("uncertainty samples used" in line for line in lines) == bool(refinements)
+    assert "median simulated uncertainty samples used" in summary.rescue_table().headers
+    assert "median uncertainty samples used (all refinements)" in summary.comparison_table().headers
     assert candidates and all(1 <= c.robust_samples <= 10 and c.robust_p is not None for c in candidates)
     for row in refinements:
         assert row.objective == "robust" and row.verify_samples == 10 and len(fresh) == 10

@@ -388,8 +388,8 @@ def refine(
             f"(score {result.start_result.score:+.3f})",
             f"  best {tuple(round(v, 2) for v in result.best.as_tuple())}: score {result.best_result.score:+.3f}, "
             f"verified {'success' if result.verified_success else 'failure'} {verified}",
-            f"  {result.trials_used} trials used, first success "
-            f"{'never' if first is None else f'after {first} trials'}{centre}, "
+            f"  {result.trials_used} {judged_by.budget_unit} used, first success "
+            f"{'never' if first is None else f'after {first} {judged_by.budget_unit}'}{centre}, "
             f"{result.cache_hits}/{result.evaluations} evaluations from the cache, {result.wall_s:.1f} s",
         ] + ([f"  figure: {payload['figure']}", f"  result: {out / 'refinement.json'}"] if out is not None else [])
 

@@ -42,8 +42,9 @@ def dataset_objects(config: RunConfig) -> list[str]:
     return [names[i] for i in sorted(chosen)]
 
 
-def summary_line(record: ObjectRecord) -> str:
-    """One line per finished object: its class, its candidates, and each refiner's outcome."""
+def summary_line(record: ObjectRecord, unit: str = "trials") -> str:
+    """One line per finished object: its class, its candidates, and each refiner's outcome (its budget spent in
+    ``unit``, the objective's :attr:`~grasprefine.objectives.Objective.budget_unit`)."""
     line = f"{record.name}: {record.object_class}"
     if record.candidates:
         line += f", {sum(c.success for c in record.candidates)}/{len(record.candidates)} candidates succeed"
@@ -53,7 +54,7 @@ def summary_line(record: ObjectRecord) -> str:
     for r in record.refinements:
         verdict = "verified success" if r.verified_success else "no verified success"
         first = "never" if r.trials_to_first_success is None else f"after {r.trials_to_first_success}"
-        line += f"; {r.refiner}: {verdict}, first success {first}, {r.trials_used} trials used"
+        line += f"; {r.refiner}: {verdict}, first success {first}, {r.trials_used} {unit} used"
     for e in record.refinement_errors:
         line += f"; {e.refiner}: error ({e.error})"
     if record.reason:
@@ -110,6 +111,7 @@ def run_experiment(
         runner = make_executor(executor, workers, ray_address)
         counts: Counter[str] = Counter()
         quiet = not sys.stderr.isatty()
+        unit = config.make_objective().budget_unit
         # One bar per stage: candidate evaluation (every object), then refinement (the objects that need it;
         # its total grows as evaluations reveal them). Both advance as objects finish.
         evaluated = tqdm(total=len(jobs), desc="evaluate", unit="obj", disable=quiet, file=sys.stderr, position=0)
@@ -124,9 +126,9 @@ def run_experiment(
                     refined.total += 1
                     refined.update()
                 if quiet:
-                    echo(summary_line(record))
+                    echo(summary_line(record, unit))
                 else:
-                    evaluated.write(summary_line(record))
+                    evaluated.write(summary_line(record, unit))
         if isinstance(runner, RayExecutor):
             runner.shutdown()
     finally:

@@ -48,11 +48,15 @@ def reward_curves(refinements: list[RefinementRow], refiners: list[str]) -> Figu
 
 
 def trials_histogram(
-    refinements: list[RefinementRow], refiners: list[str], first_success: str, errored: dict[str, int]
+    refinements: list[RefinementRow],
+    refiners: list[str],
+    first_success: str,
+    errored: dict[str, int],
+    unit: str = "trials",
 ) -> Figure | None:
-    """Histogram of the trials until the first success (``first_success``: what that is, a phrase for the title)
-    of the verified refinements, per refiner; the legend gives how many of the objects the refiner was given
-    that is (its refinements and ``errored``, the objects it raised on)."""
+    """Histogram of the trials (``unit``: what the budget counts) until the first success (``first_success``:
+    what that is, a phrase for the title) of the verified refinements, per refiner; the legend gives how many of
+    the objects the refiner was given that is (its refinements and ``errored``, the objects it raised on)."""
     data = {
         r: [
             x.trials_to_first_success
@@ -75,7 +79,7 @@ def trials_histogram(
         label=[f"{r} ({len(data[r])}/{totals[r]} verified)" for r in shown],
     )
     axis.set_title(f"first success: {first_success}", fontsize=9, wrap=True)
-    axis.set_xlabel("simulated trials to the first success")
+    axis.set_xlabel(f"simulated {unit} to the first success")
     axis.set_ylabel("verified refinements")
     axis.yaxis.set_major_locator(MaxNLocator(integer=True))
     axis.legend(fontsize=8)

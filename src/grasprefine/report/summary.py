@@ -222,7 +222,7 @@ class RunSummary:
             headers.append("verified success / all refined objects (graspable ones included) [95 % CI]")
         headers += [
             "refinement errors",
-            "median simulated trials used",
+            f"median simulated {self.config.make_objective().budget_unit} used",
             "robust success: median p of refined vs best geometric grasps (objects checked)",
         ]
         headers += [f"transfer to {engine}: verified refined grasps holding / verified [95 % CI]" for engine in engines]
@@ -233,7 +233,7 @@ class RunSummary:
     def comparison_table(self) -> Table:
         """Refiners at equal budget; trials to the first success are counted for verified refinements only and
         the others (censored at the budget) are counted beside them."""
-        budget = self.config.budget
+        budget, unit = self.config.budget, self.config.make_objective().budget_unit
         rows = []
         for refiner in self.refiners:
             mine, errored = self.of(refiner), self.errors_of(refiner)
@@ -260,10 +260,10 @@ class RunSummary:
             "refined objects",
             "verified success / refined",
             "solved by the stop rule / refined",
-            "median trials to first success (verified refinements)",
+            f"median {unit} to first success (verified refinements)",
             "verified with a first success / refined",
-            f"censored: no verified first success within {budget} trials (≥ {budget}) / refined",
-            "median trials used (all refinements)",
+            f"censored: no verified first success within {budget} {unit} (≥ {budget}) / refined",
+            f"median {unit} used (all refinements)",
             "median wall (s)",
             "total wall (s)",
         ]

@@ -107,6 +107,7 @@ def _sections(summary: RunSummary) -> list[_Section]:
                     summary.refiners,
                     judge.first_success,
                     {refiner: len(summary.errors_of(refiner)) for refiner in summary.refiners},
+                    judge.budget_unit,
                 ),
             ),
             (
@@ -133,13 +134,14 @@ def _grasps_section(summary: RunSummary) -> _Section:
     images = {o.name: o.image_png for o in summary.objects if o.image_png}
     camera = camera_model(summary.config.sim.camera)
     height = summary.config.sim.camera.height_m  # the table plane's distance from the camera
+    unit = summary.config.make_objective().budget_unit
     jaw_px = metres_to_pixels(camera, summary.config.sim.gripper.pad_size[1], height)
     centimetre_px = metres_to_pixels(camera, 0.01, height)
     figures = []
     for row in summary.refinements:
         if row.object in images:
             verdict = "verified" if row.verified_success else "not verified"
-            caption = f"{row.object} · {row.refiner} · {verdict} · {row.trials_used} trials used"
+            caption = f"{row.object} · {row.refiner} · {verdict} · {row.trials_used} {unit} used"
             picture = overlay(images[row.object], row.start, row.best, row.verified_success, jaw_px, centimetre_px)
             figures.append((caption, picture))
     text = (
