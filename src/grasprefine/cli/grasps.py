@@ -378,7 +378,8 @@ def refine(
         first = result.trials_to_first_success
         verified = f"({judged_by.describe(result.verification)})"
         centre = (
-            f", then {result.centre_moves} moves in {result.centre_trials_used} more trials after the search"
+            f", then {result.centre_moves} moves in {result.centre_trials_used} more {judged_by.budget_unit} "
+            "after the search"
             if result.centre_trials_used
             else ""
         )
