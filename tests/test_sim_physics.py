@@ -239,6 +239,25 @@ def test_forced_instability_is_a_simulation_error_logged_and_leaves_no_mujoco_lo
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
     # The next trial starts from the settled state again and is clean.
     assert sim.execute(world, Perturbation()).outcome is Outcome.LIFTED_STABLE
+    # MuJoCo's reset zeroed its warning counts and counted the warning once: a second blow-up on the same
+    # simulator counts once again, and is an error all the same.
+    steps.clear()
+    again = sim.execute(world, Perturbation(), observer=blow_up)
+    assert again.sim_error is not None and "mjWARN_BADQVEL" in again.sim_error and not again.success
+
+
+def test_an_instability_in_the_hold_is_named_even_when_the_object_was_lost_in_the_lift():
+    sim = GraspSimulator("box:0.04x0.04x0.04")
+    miss = sim.to_world(rect_at(sim, 0.10, 0.0, 0.0, 0.07))  # 10 cm away: nothing is lifted
+    heights = []
+
+    def blow_up_in_the_hold(data):
+        heights.append(float(data.ctrl[2]))  # the height servo's target: rising in the lift, still in the hold
+        if len(heights) > 2 and heights[-1] == heights[-2] > min(heights) + 0.05:  # lifted, now still
+            data.qvel[sim.ids.object_qvel] = 1e12
+
+    trial = sim.execute(miss, Perturbation(), observer=blow_up_in_the_hold)
+    assert trial.sim_error is not None and trial.sim_error.startswith("physics unstable in the hold (MuJoCo")
 
 
 def test_an_instability_in_the_shake_is_named_as_the_shake_s():

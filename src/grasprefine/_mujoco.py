@@ -45,15 +45,17 @@ def route_warnings() -> None:
         mujoco.set_mju_user_warning(_log_warning)
 
 
-def warning_counts(data: mujoco.MjData) -> tuple[int, ...]:
-    """How often each of :data:`INSTABILITY_WARNINGS` has been raised on ``data``."""
-    return tuple(int(data.warning[w].number) for w in INSTABILITY_WARNINGS)
+def clear_warnings(data: mujoco.MjData) -> None:
+    """Zero the counts of :data:`INSTABILITY_WARNINGS` on ``data``, so that :func:`raised_warnings` tells what
+    comes after. (Counts cannot be compared with earlier ones: on a bad position, velocity or acceleration
+    MuJoCo resets ``data``, its warning counts with it, and then counts the new warning once.)"""
+    for w in INSTABILITY_WARNINGS:
+        data.warning[w].number = 0
 
 
-def new_warnings(before: tuple[int, ...], data: mujoco.MjData) -> list[str]:
-    """Names of the :data:`INSTABILITY_WARNINGS` raised on ``data`` since the counts ``before``."""
-    after = warning_counts(data)
-    return [w.name for w, b, a in zip(INSTABILITY_WARNINGS, before, after, strict=True) if a > b]
+def raised_warnings(data: mujoco.MjData) -> list[str]:
+    """Names of the :data:`INSTABILITY_WARNINGS` raised on ``data`` since :func:`clear_warnings`."""
+    return [w.name for w in INSTABILITY_WARNINGS if data.warning[w].number > 0]
 
 
-__all__ = ["INSTABILITY_WARNINGS", "mujoco", "new_warnings", "route_warnings", "warning_counts"]
+__all__ = ["INSTABILITY_WARNINGS", "clear_warnings", "mujoco", "raised_warnings", "route_warnings"]

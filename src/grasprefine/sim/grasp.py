@@ -16,7 +16,7 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
-from grasprefine._mujoco import mujoco, new_warnings, warning_counts
+from grasprefine._mujoco import clear_warnings, mujoco, raised_warnings
 from grasprefine.geometry import quat_geodesic_angle
 from grasprefine.robots import get_robot
 from grasprefine.robots.base import APPROACH, CARRY
@@ -160,7 +160,7 @@ class TrialRunner:
         data.qvel[ids.finger_qvel] = 0.0
         data.ctrl[ids.pose_actuators] = motion.start
         data.ctrl[ids.opening_actuator] = grasp.opening
-        self._warnings_before = warning_counts(data)
+        clear_warnings(data)
         self._unstable_in = None
         return None
 
@@ -256,7 +256,8 @@ class TrialRunner:
         touched, max_z = self._follow(self._lift, observer)
         lost_in = self._lost_unless_held(LIFT)
         max_z = max(max_z, self._hold(round(self.config.trial.hold_time / self._dt), observer))
-        lost_in = lost_in or self._lost_unless_held(HOLD)
+        held = self._lost_unless_held(HOLD)  # checked even after a loss: it notes an instability of the hold
+        lost_in = lost_in or held
         settings = self.config.settings
         if settings.transport is not None and lost_in is None:  # an object already lost is not carried
             touched_here, highest = self._follow(self._carry, observer)
@@ -304,7 +305,7 @@ class TrialRunner:
     def _check_stability(self, phase: str) -> None:
         """At the end of ``phase``: note it as the phase the physics became unstable in, if MuJoCo raised its
         first instability warning of the trial in it."""
-        if self._unstable_in is None and new_warnings(self._warnings_before, self.data):
+        if self._unstable_in is None and raised_warnings(self.data):
             self._unstable_in = phase
 
     def _lost_unless_held(self, phase: str) -> str | None:
@@ -340,8 +341,8 @@ class TrialRunner:
     def _sim_error(self) -> str | None:
         """MuJoCo's own instability warnings raised during the trial, then the checks every engine makes."""
         data, ids = self.data, self.ids
-        raised = new_warnings(self._warnings_before, data)
-        if raised:
+        raised = raised_warnings(data)
+        if raised:  # every phase a trial runs ends with a check, so the phase is known
             return f"physics unstable in the {self._unstable_in} (MuJoCo warning {', '.join(raised)})"
         finite = bool(np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all())
         position, velocity = data.qpos[ids.object_qpos][:3], data.qvel[ids.object_qvel][:3]

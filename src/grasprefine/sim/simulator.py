@@ -16,7 +16,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from grasprefine._mujoco import mujoco, new_warnings, warning_counts
+from grasprefine._mujoco import clear_warnings, mujoco, raised_warnings
 from grasprefine.geometry import min_caliper_width, quat_geodesic_angle
 from grasprefine.objects import Material, ObjectConfig, ObjectModel, load_object
 from grasprefine.robots import get_robot
@@ -148,14 +148,14 @@ class GraspSimulator(Engine):
         max_steps = math.ceil(scene.settle_max_time / model.opt.timestep)
         min_steps = math.ceil(scene.settle_min_time / model.opt.timestep)
         poses: deque[np.ndarray] = deque(maxlen=window + 1)
-        warnings_before = warning_counts(data)
+        clear_warnings(data)
         for step in range(1, max_steps + 1):
             mujoco.mj_step(model, data)
             if step % check_every:
                 continue
             pose = data.qpos[ids.object_qpos].copy()
             velocity = data.qvel[ids.object_qvel]
-            raised = new_warnings(warnings_before, data)
+            raised = raised_warnings(data)
             if raised:
                 warned = ", ".join(raised)
                 raise SimulationError(f"object {self.name!r}: physics unstable while settling (MuJoCo {warned})")
