@@ -240,3 +240,12 @@ def test_out_of_reach_grasp_is_reported_unreachable():
     for trial in result.trials:
         assert trial.sim_error is not None and trial.sim_error.startswith("unreachable")
         assert not trial.success and trial.score == -1.0
+
+
+def test_the_ur5_s_controller_cycle_is_part_of_its_physics_digest(monkeypatch):
+    from grasprefine.robots import ur5
+
+    floating, arm = SimConfig().digest, SimConfig(robot="ur5").digest
+    monkeypatch.setattr(ur5, "CONTROL_PERIOD", 0.002)  # an e-Series controller's 500 Hz
+    assert SimConfig(robot="ur5").digest != arm  # trials under another cycle are not resumed as these
+    assert SimConfig().digest == floating  # the floating gripper has no controller cycle
