@@ -159,12 +159,28 @@ def test_run_and_refine_without_a_budget_or_refiners_get_their_objectives(tmp_pa
         assert runner.invoke(app, ["run", "--out", str(tmp_path), "--objects", "2", *extra]).exit_code == 0
     assert [s.budget for s in made] == [1000, 9000, 1000, 300]
     assert [s.refiners for s in made] == [("learned",), ("dqn",), ("learned",), ("learned",)]
-    # A centred grasp on a cube succeeds at once, so the paper's 9000 trials cost three.
-    refine = ["refine", "--world", "paper", "box:0.05x0.05x0.05", "--rect", "320", "240", "0", "70", "--json"]
-    result = runner.invoke(app, refine)
-    assert result.exit_code == 0, result.output
-    payload = json.loads(result.output)
-    assert (payload["refiner"], payload["budget"], payload["trials_used"]) == ("dqn", 9000, 3)
+    # refine: the session's budget and the refiner, in each world (the refinement itself is not run).
+    import grasprefine.agents
+    import grasprefine.refinement
+
+    sessions, refiners = [], []
+    real_session = grasprefine.refinement.RefinementSession
+
+    def recorded_session(*args, **kwargs):
+        sessions.append(real_session(*args, **kwargs))
+        return sessions[-1]
+
+    def not_run(refiner, session, seed):
+        refiners.append(refiner.name)
+        raise KeyboardInterrupt  # the command stops there, as at Ctrl-C
+
+    monkeypatch.setattr(grasprefine.refinement, "RefinementSession", recorded_session)
+    monkeypatch.setattr(grasprefine.agents, "run_refiner", not_run)
+    refine = ["refine", "box:0.05x0.05x0.05", "--rect", "320", "240", "0", "70"]
+    for extra in ([], ["--world", "paper"], ["--budget", "300", "--refiner", "cem"]):
+        runner.invoke(app, [*refine, *extra])
+    assert [(s.objective.name, s.budget) for s in sessions] == [("robust", 1000), ("paper", 9000), ("robust", 300)]
+    assert refiners == ["learned", "dqn", "cem"]
 
 
 def test_dataset_grasps_labels_robust_success_in_a_world_judged_by_it_and_train_learns_it(tmp_path, monkeypatch):

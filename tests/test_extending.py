@@ -149,7 +149,7 @@ class MajorityObjective:
     check_first_sample: ClassVar[int] = 0
     default_budget: ClassVar[int] = 300
     budget_unit: ClassVar[str] = "trials"
-    default_refiners: ClassVar[tuple[str, ...]] = ("random",)
+    default_refiners: ClassVar[tuple[str, ...]] = ("sweep",)
     stop_rule: ClassVar[str] = "the first grasp succeeding in most trials"
 
 
@@ -220,6 +220,11 @@ def test_a_registered_refiner_refines_under_a_registered_objective_in_a_register
 
 
 def test_a_run_takes_the_registered_names_as_settings(toys, tmp_path):
+    # A run that names no refiner and no budget gets the registered objective's own.
+    assert (RunConfig(objective="majority", sim=toys).refiners, RunConfig(objective="majority").budget) == (
+        ("sweep",),
+        300,
+    )
     config = RunConfig(objects=1, refiners=("sweep",), refine="failed", budget=60, objective="majority", sim=toys)
     assert config.refiner_config("sweep") == SweepConfig() and config.to_dict()["sweep"] == {"reach_px": 20}
     run_experiment(config, tmp_path, workers=1, echo=lambda _: None)

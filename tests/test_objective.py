@@ -234,7 +234,7 @@ def test_robust_run_stores_candidate_estimates_and_the_robust_verification(tmp_p
         fresh = run.store.read(VerificationTrialRow)
         summary = RunSummary.load(run)
     # The budget is counted in the objective's unit wherever it is shown.
-    assert any("uncertainty samples used" in line for line in lines) == bool(refinements)
+    assert refinements and any("uncertainty samples used" in line for line in lines)
     assert "median simulated uncertainty samples used" in summary.rescue_table().headers
     assert "median uncertainty samples used (all refinements)" in summary.comparison_table().headers
     assert candidates and all(1 <= c.robust_samples <= 10 and c.robust_p is not None for c in candidates)

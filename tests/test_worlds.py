@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -96,12 +97,14 @@ def test_a_commands_run_is_in_the_realistic_world_unless_told_and_judged_by_its_
 
 
 def test_a_run_that_sets_no_budget_or_refiners_gets_its_objectives(tmp_path):
-    from grasprefine.objectives import PaperObjective, RobustObjective
+    from grasprefine.objectives import PaperObjective, RobustConfig, RobustObjective
     from grasprefine.pipeline import command_config
 
     assert (PaperObjective.default_budget, RobustObjective.default_budget) == (9000, 1000)
     assert RunConfig().budget == 9000  # the paper's DQN budget, as every recorded paper-world run used
     assert RunConfig(objective="robust").budget == 1000
+    more = {"robust": dataclasses.replace(RobustConfig(), max_samples=600)}  # an estimate and its confirmation: 1200
+    assert RunConfig(objective="robust", objective_settings=more).budget == 1200  # the default raised to what it needs
     assert (RunConfig().refiners, RunConfig(objective="robust").refiners) == (("dqn",), ("learned",))
     assert command_config(None).budget == 1000  # realistic world, robust objective
     assert command_config(None, "paper").budget == 9000

@@ -24,12 +24,13 @@ def middle_grasp(result: RefinementResult) -> GraspRect:
     return GraspRect(*rect)
 
 
-def refinement_figure(result: RefinementResult, sim: Engine) -> Figure:
+def refinement_figure(result: RefinementResult, sim: Engine, unit: str = "trials") -> Figure:
     """The search against its cost above the start, middle and best grasps.
 
-    Top: the score of every evaluated grasp (successful ones filled) against the simulated trials spent when it
-    was judged, the best score so far as a line, and, for a search of several episodes, each episode's end and
-    its average reward (the paper's Fig. 4/5 curve on the same axis)."""
+    Top: the score of every evaluated grasp (successful ones filled) against the simulated trials (``unit``: what
+    the objective's budget counts) spent when it was judged, the best score so far as a line, and, for a search
+    of several episodes, each episode's end and its average reward (the paper's Fig. 4/5 curve on the same
+    axis)."""
     figure = Figure(figsize=(10, 5.6), layout="constrained")
     grid = figure.add_gridspec(2, 3, height_ratios=[1.0, 1.0])
     curve = figure.add_subplot(grid[0, :])
@@ -45,14 +46,14 @@ def refinement_figure(result: RefinementResult, sim: Engine) -> Figure:
             curve.axvline(end, color="0.8", lw=0.8, zorder=0, gid="episode end")
             label = "episode average reward (episode ends: grey lines)" if index == 0 else None
             curve.hlines(result.episode_rewards[index], begin, end, color="tab:orange", lw=2, label=label)
-    curve.set_xlabel("simulated trials spent by the search" if result.history_trials else "grasp evaluation")
-    curve.set_ylabel("score (paper eq. 1, mean over trials)")
+    curve.set_xlabel(f"simulated {unit} spent by the search" if result.history_trials else "grasp evaluation")
+    curve.set_ylabel(f"score (paper eq. 1, mean over its {unit})")
     curve.set_xlim(left=0)
     curve.set_ylim(-1.05, 1.05)
     curve.grid(alpha=0.3)
     curve.legend(loc="best", fontsize=8)
     curve.set_title(
-        f"{result.refiner} on {result.object}: {len(result.history)} grasps evaluated, {result.trials_used} trials, "
+        f"{result.refiner} on {result.object}: {len(result.history)} grasps evaluated, {result.trials_used} {unit}, "
         f"{'verified success' if result.verified_success else 'not verified'}"
     )
     jaw = metres_to_pixels(sim.camera, sim.config.gripper.pad_size[1], sim.camera.position[2])
@@ -77,8 +78,8 @@ def refinement_figure(result: RefinementResult, sim: Engine) -> Figure:
     return figure
 
 
-def save_refinement_figure(result: RefinementResult, sim: Engine, path: Path) -> Path:
-    """Write :func:`refinement_figure` to ``path`` (PNG)."""
+def save_refinement_figure(result: RefinementResult, sim: Engine, path: Path, unit: str = "trials") -> Path:
+    """Write :func:`refinement_figure` (its budget counted in ``unit``) to ``path`` (PNG)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    refinement_figure(result, sim).savefig(path, dpi=110)
+    refinement_figure(result, sim, unit).savefig(path, dpi=110)
     return path

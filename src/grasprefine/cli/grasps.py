@@ -31,6 +31,7 @@ from grasprefine.cli.common import (
     simulated,
     world_objective,
 )
+from grasprefine.objectives import budget_or_default
 from grasprefine.sim import SimConfig
 from grasprefine.sim.engines import ENGINES, make_engine
 from grasprefine.types import GraspRect, Outcome
@@ -358,7 +359,7 @@ def refine(
     judged_by = objective_of(objective, trials, stop_score)
     sim = make_engine(obj, simulation)
     start = GraspRect(*rect)
-    budget = judged_by.default_budget if budget is None else budget
+    budget = budget_or_default(judged_by, budget)
     refiner = judged_by.default_refiners[0] if refiner is None else refiner
     session = RefinementSession(sim, start, judged_by, seed=seed, budget=budget)
     result = run_refiner(make_refiner(refiner), session, seed=refiner_seed)
@@ -371,7 +372,8 @@ def refine(
     if out is not None:
         from grasprefine.plots import save_refinement_figure
 
-        payload["figure"] = str(save_refinement_figure(result, sim, out / "refinement.png"))
+        figure = save_refinement_figure(result, sim, out / "refinement.png", judged_by.budget_unit)
+        payload["figure"] = str(figure)
         (out / "refinement.json").write_text(json.dumps(payload, indent=2) + "\n")
 
     def lines() -> list[str]:

@@ -70,6 +70,12 @@ def make_objective(
     return entry.build(trials, stop_score, config)
 
 
+def budget_or_default(objective: Objective, budget: int | None) -> int:
+    """``budget``, or where it is None the objective's :attr:`~Objective.default_budget`, raised to its
+    :attr:`~Objective.min_budget` where its settings need more (e.g. ``[robust] max_samples`` above 500)."""
+    return max(objective.default_budget, objective.min_budget) if budget is None else budget
+
+
 __all__ = [
     "OBJECTIVES",
     "STOP_SCORE",
@@ -87,5 +93,6 @@ __all__ = [
     "RobustObjective",
     "SampleCache",
     "TrialContext",
+    "budget_or_default",
     "make_objective",
 ]

@@ -93,8 +93,9 @@ class Objective(Protocol):
         first_success: what a search's first success is, for reports (a phrase).
         check_first_sample: where ``grasprefine robustness`` numbers its uncertainty samples from on a run made
             under this objective: the first one no search or verification of it draws.
-        default_budget: the trial budget of a refinement that sets none (``grasprefine run``, ``refine``): what
-            the objective's searches are designed for.
+        default_budget: the budget (in ``budget_unit``) of a refinement that sets none (``grasprefine run``,
+            ``refine``): what the objective's searches are designed for (:func:`budget_or_default` raises it to
+            :attr:`min_budget` where the settings need more).
         budget_unit: what a budget counts, for reports (``trials``, ``uncertainty samples``).
         default_refiners: registry names of the refiners a run or ``refine`` uses when none is named: the ones
             designed for ``default_budget`` of this objective.

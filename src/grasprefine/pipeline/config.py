@@ -41,6 +41,7 @@ from grasprefine.objectives import (
     PaperObjective,
     RobustConfig,
     RobustObjective,
+    budget_or_default,
     make_objective,
 )
 from grasprefine.robots import get_robot
@@ -138,8 +139,7 @@ class RunConfig:
         if self.trials < 1:
             raise ValueError(f"trials must be at least 1, got {self.trials}")
         objective = self.make_objective()  # an unknown objective is a ValueError naming the choices
-        if self.budget is None:
-            object.__setattr__(self, "budget", objective.default_budget)
+        object.__setattr__(self, "budget", budget_or_default(objective, self.budget))
         least = objective.min_budget
         if self.budget < least:
             raise ValueError(f"the {self.objective} objective needs budget ≥ {least} (what one new grasp may cost)")
