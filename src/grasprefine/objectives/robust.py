@@ -382,15 +382,16 @@ class RobustObjective:
     check_first_sample: ClassVar[int] = CHECK_FIRST_SAMPLE
     default_budget: ClassVar[int] = 1000
     """Uncertainty samples of a search (the centre phase and the verification come on top). At 1,000, CEM
-    verified 10 of 10 failed starts on unseen objects in a median of 537.5 samples, and the learned refiner 9 of
-    10 in 125 (``docs/benchmarks.md``, "Robust refinement on unseen objects"); at the paper's 9,000, one refinement of
-    urdfs:100 in a 300-object run took over 17 minutes."""
+    verified 10 of 10 failed starts on unseen objects in a median of 537.5 search samples and the learned refiner
+    9 of 10 in 125 (``docs/benchmarks.md``, "Robust refinement on unseen objects", the centre phase off); at the
+    paper's 9,000, one refinement of urdfs:100 in a 300-object run took over 17 minutes."""
     budget_unit: ClassVar[str] = "uncertainty samples"
     default_refiners: ClassVar[tuple[str, ...]] = ("learned",)
-    """The learned refiner, the one built for a handful of robust estimates: at 1,000 samples it verified 9 of 10
-    unseen starts in a median of 125. The DQN's episodes need thousands of grasps (a random walk at 1,000
-    samples); CEM, the model-free reference, verified 10 of 10 but in a median of 537.5 (``--refiners
-    learned,cem`` compares them)."""
+    """The learned refiner, the one built for a handful of robust estimates (9 of 10 unseen starts verified in a
+    median of 125 search samples). The DQN's episodes need thousands of grasps (a random walk at 1,000 samples);
+    CEM, the model-free reference, verified 10 of 10 in a median of 537.5 (``--refiners learned,cem`` compares
+    them). Where no model ships for the session's world (the paper world, another gripper or robot), the learned
+    refiner warns that its model was trained otherwise."""
     config: RobustConfig = field(default_factory=RobustConfig)
 
     @property

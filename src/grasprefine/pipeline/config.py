@@ -4,7 +4,7 @@ A TOML file may set any field; nested settings go in tables named after the fiel
 settings in the table of its registry name::
 
     objects = 300
-    refiners = ["dqn", "cem"]
+    refiners = ["learned", "cem"]
     budget = 1000
     objective = "robust"     # top-level keys before any table
 
