@@ -208,28 +208,6 @@ def test_centred_cube_grasp_succeeds_with_the_ur5_as_with_the_floating_gripper(u
     assert miss.trials[0].score == -1.0 and not miss.trials[0].touched
 
 
-def test_the_ur5_s_servo_targets_change_at_its_controller_s_125_hz_the_floating_gripper_s_every_step(
-    ur5_cube, cube_sim
-):
-    from helpers import rect_at
-
-    from grasprefine.robots.ur5 import CONTROL_PERIOD
-
-    def changes(sim) -> np.ndarray:
-        """The steps of a trial at which the pose servos' targets changed."""
-        targets = []
-        sim.seeded_trial(
-            sim.to_world(rect_at(sim, 0.0, 0.0, 0.0, 0.07)), 0, 0, lambda data: targets.append(data.ctrl[:-1].copy())
-        )
-        moved = np.abs(np.diff(np.array(targets), axis=0)).max(axis=1) > 0
-        return np.flatnonzero(moved) + 1
-
-    assert CONTROL_PERIOD / ur5_cube.config.physics.timestep == pytest.approx(4)
-    arm, floating = changes(ur5_cube), changes(cube_sim)
-    assert len(arm) > 50 and set(np.diff(arm)) >= {4} and min(np.diff(arm)) >= 4  # held for a whole cycle
-    assert min(np.diff(floating)) == 1  # the floating gripper's servos follow every step
-
-
 def test_out_of_reach_grasp_is_reported_unreachable():
     from grasprefine.sim import CameraConfig, GraspSimulator, SimConfig
     from grasprefine.types import GraspRect
@@ -240,12 +218,3 @@ def test_out_of_reach_grasp_is_reported_unreachable():
     for trial in result.trials:
         assert trial.sim_error is not None and trial.sim_error.startswith("unreachable")
         assert not trial.success and trial.score == -1.0
-
-
-def test_the_ur5_s_controller_cycle_is_part_of_its_physics_digest(monkeypatch):
-    from grasprefine.robots import ur5
-
-    floating, arm = SimConfig().digest, SimConfig(robot="ur5").digest
-    monkeypatch.setattr(ur5, "CONTROL_PERIOD", 0.002)  # an e-Series controller's 500 Hz
-    assert SimConfig(robot="ur5").digest != arm  # trials under another cycle are not resumed as these
-    assert SimConfig().digest == floating  # the floating gripper has no controller cycle

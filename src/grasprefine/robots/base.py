@@ -25,15 +25,12 @@ class TrialMotion:
         descent: (steps, n), one row per physics step, straight down to the grasp pose (the start left out).
         lift: (steps, n), straight up from the grasp pose to the lifted one.
         carry: (steps, n) through the carry's poses (transport and shake), one per step; no rows without them.
-        hold_steps: physics steps the servos hold one row's targets: the robot controller's cycle over the
-            timestep (1: new targets every step). The simulation applies the last row of each cycle.
     """
 
     start: np.ndarray
     descent: np.ndarray
     lift: np.ndarray
     carry: np.ndarray
-    hold_steps: int = 1
 
 
 def straight_line(start: np.ndarray, end: np.ndarray, steps: int) -> np.ndarray:

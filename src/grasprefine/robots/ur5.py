@@ -45,10 +45,6 @@ JOINT_INERTIA = (1.0, 1.5, 0.4, 0.1, 0.1, 0.1)
 """Rough inertia seen by each joint, kg·m², for critically damped servos."""
 IK_WAYPOINTS = 4
 """Cartesian waypoints solved by IK along a straight move; joint targets are interpolated between them."""
-CONTROL_PERIOD = 0.008
-"""Seconds between two joint targets: the UR5's (CB3) controller runs its servo cycle at 125 Hz (Universal
-Robots, URScript manual for CB3 software 3.x: the RuntimeMachine communicates with the robot at 125 Hz; RTDE
-guide: CB3 controllers update at 125 Hz, e-Series at 500 Hz); the servos hold each target for one cycle."""
 FOLLOW_KNOT_STEPS = 10
 """Along the carry (:meth:`Ur5Driver.plan`), every this many steps a pose is solved by IK (20 ms at the 2 ms
 step: ten knots per cycle of a 5 Hz shake); joint targets are interpolated between them."""
@@ -187,10 +183,8 @@ def flange_target(grasp_pose_world: np.ndarray, mount: ArmMount) -> np.ndarray:
 class Ur5Driver:
     """The UR5's joint targets by inverse kinematics of the flange pose that puts the fingertips at the pose."""
 
-    def __init__(self, mount: ArmMount, timestep: float) -> None:
+    def __init__(self, mount: ArmMount) -> None:
         self.mount = mount
-        self.hold_steps = max(1, round(CONTROL_PERIOD / timestep))
-        """Physics steps of ``timestep`` seconds in one controller cycle (:data:`CONTROL_PERIOD`)."""
 
     def joints(self, pose: np.ndarray, near: np.ndarray | None = None) -> np.ndarray | None:
         """The IK solution nearest ``near`` (default: home), or None out of reach."""
@@ -231,7 +225,6 @@ class Ur5Driver:
             _interpolated(chain[:descent_end], along, np.arange(1, steps[0] + 1) / steps[0]),
             _interpolated(chain[descent_end - 1 : lift_end], along, np.arange(1, steps[1] + 1) / steps[1]),
             _interpolated(chain[lift_end - 1 :], np.r_[0.0, carried + 1.0], np.arange(1.0, len(carry) + 1.0)),
-            self.hold_steps,
         )
 
 
@@ -318,8 +311,8 @@ class Ur5Robot:
         hand.add_opening_actuator(spec, config)
 
     def driver(self, config: SimConfig) -> Ur5Driver:
-        """Inverse kinematics for the arm mounted at ``config.mount``, targets at the controller's cycle."""
-        return Ur5Driver(config.mount, config.physics.timestep)
+        """Inverse kinematics for the arm mounted at ``config.mount``."""
+        return Ur5Driver(config.mount)
 
 
 UR5 = Ur5Robot()

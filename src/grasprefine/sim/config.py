@@ -281,10 +281,7 @@ class SimConfig:
 
         The world's settings (not only its name) are hashed unless it is ``paper``, the engine unless it is
         ``mujoco`` and the gripper's model unless it is ``rg2``, so digests made before worlds, engines and
-        gripper models were settings stay valid, and a changed world, another engine or gripper gets new ones. A
-        UR5's digest also holds its controller's cycle (:data:`~grasprefine.robots.ur5.CONTROL_PERIOD`), which
-        its trials have followed since the arm's targets were held per cycle, so that earlier trials of the arm
-        are not mixed with later ones.
+        gripper models were settings stay valid, and a changed world, another engine or gripper gets new ones.
         """
         data = self.to_dict()
         data["camera"].pop("backend")
@@ -295,10 +292,6 @@ class SimConfig:
             data["gripper"].pop("model")
         if data["engine"] == "mujoco":
             data.pop("engine")
-        if self.robot == "ur5":
-            from grasprefine.robots.ur5 import CONTROL_PERIOD
-
-            data["ur5_control_period"] = CONTROL_PERIOD
         if self.world == "paper":
             data.pop("world")
         else:

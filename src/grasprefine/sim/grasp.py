@@ -153,7 +153,6 @@ class TrialRunner:
             where = {APPROACH: approach, CARRY: lifted}.get(motion, at_grasp)
             return f"unreachable by the {self.config.robot} robot: {motion} {np.round(where, 3).tolist()}"
         self._descent, self._lift, self._carry = motion.descent, motion.lift, motion.carry
-        self._hold_steps = motion.hold_steps
         data.qpos[ids.pose_qpos] = motion.start
         data.qpos[ids.finger_qpos] = grasp.opening / 2.0
         data.qvel[ids.pose_qvel] = 0.0
@@ -210,22 +209,13 @@ class TrialRunner:
         return touched
 
     def _follow(self, path: np.ndarray, observer: StepObserver | None) -> tuple[bool, float]:
-        """Step once per row of ``path``, the pose servos' targets, each controller cycle (``hold_steps`` rows)
-        holding its last row; returns (touched, max object z at the cycles' ends)."""
-        data, model, hold = self.data, self.model, self._hold_steps
+        """Step once per row of ``path``, the pose servos' targets; returns (touched, max object z)."""
+        data = self.data
         ctrl, servos, object_z = data.ctrl, self.ids.pose_actuators, self._object_z
         touched, max_z = False, -math.inf
-        for start in range(0, len(path), hold):
-            end = min(start + hold, len(path))
-            ctrl[servos] = path[end - 1]
-            if observer is None:
-                mujoco.mj_step(model, data, nstep=end - start)
-            else:
-                for _ in range(end - start):
-                    mujoco.mj_step(model, data)
-                    observer(data)
-            if not touched and end // TOUCH_CHECK_PERIOD > start // TOUCH_CHECK_PERIOD:  # a checked step passed
-                touched = _touching(data, self._roles)
+        for k, targets in enumerate(path, start=1):
+            ctrl[servos] = targets
+            touched = self._step(k, touched, observer)
             max_z = max(max_z, data.qpos[object_z])
         return touched, max_z
 
