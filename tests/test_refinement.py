@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 from dataclasses import dataclass
@@ -130,6 +131,10 @@ def test_a_result_dates_every_evaluation_and_episode_end_in_trials_and_the_figur
     assert [line.get_xdata()[0] for line in curve.get_lines() if line.get_gid() == "episode end"] == list(
         result.episode_ends
     )
+    # The axis counts in the unit of the result's objective's budget.
+    assert curve.get_xlabel() == "simulated trials spent by the search"
+    robust = refinement_figure(dataclasses.replace(result, objective="robust"), bar).axes[0]
+    assert robust.get_xlabel() == "simulated uncertainty samples spent by the search"
 
 
 @pytest.mark.parametrize("name", sorted(REFINERS))

@@ -12,6 +12,7 @@ from matplotlib.figure import Figure
 
 from grasprefine.agents import RefinementResult
 from grasprefine.geometry import metres_to_pixels
+from grasprefine.objectives import make_objective
 from grasprefine.sim import Engine
 from grasprefine.types import GraspRect
 from grasprefine.viz import OUTCOME_COLOURS, crop_box, draw_grasps
@@ -24,13 +25,14 @@ def middle_grasp(result: RefinementResult) -> GraspRect:
     return GraspRect(*rect)
 
 
-def refinement_figure(result: RefinementResult, sim: Engine, unit: str = "trials") -> Figure:
+def refinement_figure(result: RefinementResult, sim: Engine) -> Figure:
     """The search against its cost above the start, middle and best grasps.
 
-    Top: the score of every evaluated grasp (successful ones filled) against the simulated trials (``unit``: what
-    the objective's budget counts) spent when it was judged, the best score so far as a line, and, for a search
+    Top: the score of every evaluated grasp (successful ones filled) against the simulated trials (in the unit of
+    the result's objective's budget) spent when it was judged, the best score so far as a line, and, for a search
     of several episodes, each episode's end and its average reward (the paper's Fig. 4/5 curve on the same
     axis)."""
+    unit = make_objective(result.objective).budget_unit
     figure = Figure(figsize=(10, 5.6), layout="constrained")
     grid = figure.add_gridspec(2, 3, height_ratios=[1.0, 1.0])
     curve = figure.add_subplot(grid[0, :])
@@ -78,8 +80,8 @@ def refinement_figure(result: RefinementResult, sim: Engine, unit: str = "trials
     return figure
 
 
-def save_refinement_figure(result: RefinementResult, sim: Engine, path: Path, unit: str = "trials") -> Path:
-    """Write :func:`refinement_figure` (its budget counted in ``unit``) to ``path`` (PNG)."""
+def save_refinement_figure(result: RefinementResult, sim: Engine, path: Path) -> Path:
+    """Write :func:`refinement_figure` to ``path`` (PNG)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    refinement_figure(result, sim, unit).savefig(path, dpi=110)
+    refinement_figure(result, sim).savefig(path, dpi=110)
     return path

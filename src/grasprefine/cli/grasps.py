@@ -372,8 +372,7 @@ def refine(
     if out is not None:
         from grasprefine.plots import save_refinement_figure
 
-        figure = save_refinement_figure(result, sim, out / "refinement.png", judged_by.budget_unit)
-        payload["figure"] = str(figure)
+        payload["figure"] = str(save_refinement_figure(result, sim, out / "refinement.png"))
         (out / "refinement.json").write_text(json.dumps(payload, indent=2) + "\n")
 
     def lines() -> list[str]:

@@ -18,6 +18,7 @@ import numpy as np
 from tqdm import tqdm
 
 from grasprefine.differences import differing_settings
+from grasprefine.objectives import make_objective
 from grasprefine.objects import dataset_objects as folder_objects
 from grasprefine.objects.urdfs import URDF_COUNT
 from grasprefine.pipeline.config import RunConfig, config_from_dict
@@ -42,9 +43,9 @@ def dataset_objects(config: RunConfig) -> list[str]:
     return [names[i] for i in sorted(chosen)]
 
 
-def summary_line(record: ObjectRecord, unit: str = "trials") -> str:
+def summary_line(record: ObjectRecord) -> str:
     """One line per finished object: its class, its candidates, and each refiner's outcome (its budget spent in
-    ``unit``, the objective's :attr:`~grasprefine.objectives.Objective.budget_unit`)."""
+    its objective's :attr:`~grasprefine.objectives.Objective.budget_unit`)."""
     line = f"{record.name}: {record.object_class}"
     if record.candidates:
         line += f", {sum(c.success for c in record.candidates)}/{len(record.candidates)} candidates succeed"
@@ -54,6 +55,7 @@ def summary_line(record: ObjectRecord, unit: str = "trials") -> str:
     for r in record.refinements:
         verdict = "verified success" if r.verified_success else "no verified success"
         first = "never" if r.trials_to_first_success is None else f"after {r.trials_to_first_success}"
+        unit = make_objective(r.objective).budget_unit
         line += f"; {r.refiner}: {verdict}, first success {first}, {r.trials_used} {unit} used"
     for e in record.refinement_errors:
         line += f"; {e.refiner}: error ({e.error})"
@@ -111,7 +113,6 @@ def run_experiment(
         runner = make_executor(executor, workers, ray_address)
         counts: Counter[str] = Counter()
         quiet = not sys.stderr.isatty()
-        unit = config.make_objective().budget_unit
         # One bar per stage: candidate evaluation (every object), then refinement (the objects that need it;
         # its total grows as evaluations reveal them). Both advance as objects finish.
         evaluated = tqdm(total=len(jobs), desc="evaluate", unit="obj", disable=quiet, file=sys.stderr, position=0)
@@ -126,9 +127,9 @@ def run_experiment(
                     refined.total += 1
                     refined.update()
                 if quiet:
-                    echo(summary_line(record, unit))
+                    echo(summary_line(record))
                 else:
-                    evaluated.write(summary_line(record, unit))
+                    evaluated.write(summary_line(record))
         if isinstance(runner, RayExecutor):
             runner.shutdown()
     finally:

@@ -52,7 +52,7 @@ def trials_histogram(
     refiners: list[str],
     first_success: str,
     errored: dict[str, int],
-    unit: str = "trials",
+    unit: str,
 ) -> Figure | None:
     """Histogram of the trials (``unit``: what the budget counts) until the first success (``first_success``:
     what that is, a phrase for the title) of the verified refinements, per refiner; the legend gives how many of
