@@ -49,7 +49,7 @@ def refinement_figure(result: RefinementResult, sim: Engine) -> Figure:
             label = "episode average reward (episode ends: grey lines)" if index == 0 else None
             curve.hlines(result.episode_rewards[index], begin, end, color="tab:orange", lw=2, label=label)
     curve.set_xlabel(f"simulated {unit} spent by the search" if result.history_trials else "grasp evaluation")
-    curve.set_ylabel(f"score (paper eq. 1, mean over its {unit})")
+    curve.set_ylabel("mean score (paper eq. 1)")  # over the trials or samples the x axis counts
     curve.set_xlim(left=0)
     curve.set_ylim(-1.05, 1.05)
     curve.grid(alpha=0.3)
