@@ -21,6 +21,7 @@ from grasprefine.agents.baselines import (
     RandomWalkConfig,
     RandomWalkRefiner,
 )
+from grasprefine.agents.cross_dqn import CrossDQNConfig, CrossDQNRefiner
 from grasprefine.agents.dqn import DQNConfig, DQNRefiner
 from grasprefine.agents.learned import LearnedConfig, LearnedRefiner
 
@@ -48,6 +49,9 @@ REFINERS: dict[str, RefinerEntry] = {
     "learned": RefinerEntry(
         LearnedRefiner, LearnedConfig, "grasp-quality network trained across objects, proposals verified in simulation"
     ),
+    "cross-dqn": RefinerEntry(
+        CrossDQNRefiner, CrossDQNConfig, "the paper's DQN trained across objects on the crop, adapting on each object"
+    ),
 }
 """Registry name → refiner class, config class and description (the name is also the class's ``name``)."""
 
@@ -66,6 +70,8 @@ __all__ = [
     "REFINERS",
     "CEMConfig",
     "CEMRefiner",
+    "CrossDQNConfig",
+    "CrossDQNRefiner",
     "DQNConfig",
     "DQNRefiner",
     "EpisodeLog",

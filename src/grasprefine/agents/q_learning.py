@@ -21,7 +21,7 @@ if TYPE_CHECKING:
     from grasprefine.agents.dqn import DQNConfig
 
 Batch = tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]
-"""A minibatch ``(s, a, r, s', terminal)``: float32 (B, 4), int64 (B,), float32 (B,), (B, 4), (B,)."""
+"""A minibatch ``(s, a, r, s', terminal)``: float32 (B, D), int64 (B,), float32 (B,), (B, D), (B,); D: state size."""
 
 
 def epsilon_after(config: DQNConfig, decays: int) -> float:
@@ -34,11 +34,21 @@ def td_target(rewards: torch.Tensor, next_q_max: torch.Tensor, terminal: torch.T
     return rewards + gamma * (1.0 - terminal) * next_q_max
 
 
+def epsilon_greedy(q_network: nn.Module, state: np.ndarray, epsilon: float, rng: np.random.Generator) -> int:
+    """A uniformly random action with probability ε, else the one of highest value under ``q_network``."""
+    if rng.random() < epsilon:
+        return int(rng.integers(N_ACTIONS))
+    with torch.no_grad():
+        return int(q_network(torch.from_numpy(state)[None]).argmax())
+
+
 class QNetwork(nn.Module):
-    """MLP from the 4-D grasp state to the 9 action values; hidden layers Linear → LayerNorm → ReLU."""
+    """MLP from the grasp state (the paper's 4-D one by default) to the 9 action values; hidden layers
+    Linear → LayerNorm → ReLU."""
 
     def __init__(self, hidden: tuple[int, ...] = (256, 128, 64), state_dim: int = 4, actions: int = N_ACTIONS) -> None:
         super().__init__()
+        self.state_dim = state_dim
         layers: list[nn.Module] = []
         width = state_dim
         for size in hidden:
@@ -96,14 +106,11 @@ class DQNLearner:
         self.q_network = q_network
         self.target_network = copy.deepcopy(q_network)
         self.optimizer = torch.optim.Adam(q_network.parameters(), lr=config.learning_rate)
-        self.buffer = ReplayBuffer(config.buffer_size)
+        self.buffer = ReplayBuffer(config.buffer_size, q_network.state_dim)
 
     def act(self, state: np.ndarray, epsilon: float, rng: np.random.Generator) -> int:
-        """A uniformly random action with probability ε, else the greedy one."""
-        if rng.random() < epsilon:
-            return int(rng.integers(N_ACTIONS))
-        with torch.no_grad():
-            return int(self.q_network(torch.from_numpy(state)[None]).argmax())
+        """A uniformly random action with probability ε, else the greedy one (:func:`epsilon_greedy`)."""
+        return epsilon_greedy(self.q_network, state, epsilon, rng)
 
     @property
     def ready(self) -> bool:

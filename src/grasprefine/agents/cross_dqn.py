@@ -1,0 +1,106 @@
+"""The paper's future work: one DQN trained across objects, which starts each new object knowing how to move.
+
+The paper's DQN (:mod:`grasprefine.agents.dqn`) learns from nothing on every object, because it sees only
+the grasp's offsets from ``s_init``. This refiner runs the same Algorithm 1 (:func:`~grasprefine.agents.q_learning
+.train`: Table I moves, the mean score as reward, the session's stop rule, a replay buffer and a target
+network), but on the ``state+crop`` observation as the grasp-quality network's encoder reads it
+(:mod:`grasprefine.agents.q_model`), and from a Q-network trained beforehand on the episodes of many training
+objects (:mod:`grasprefine.agents.cross_dqn_training`). Exploration therefore starts low (ε 0.1, not 1.0):
+the network already points at better grasps, and keeps learning on the object from what the simulator answers.
+
+The model is the configured file, else the one shipped for the session's world
+(:data:`~grasprefine.agents.q_model.SHIPPED_Q_MODELS`); a world without one is a
+:class:`~grasprefine.learning.model.ModelError` naming the command that trains it. A model trained under other
+simulator settings warns (:class:`~grasprefine.agents.learned.PhysicsMismatchWarning`).
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+
+from grasprefine.agents.base import EpisodeLog
+from grasprefine.agents.configured import ConfiguredRefiner
+from grasprefine.agents.dqn import DQNConfig
+from grasprefine.agents.learned import check_physics
+from grasprefine.agents.threads import torch_threads
+from grasprefine.envs import GraspRefineEnv
+from grasprefine.refinement import RefinementSession
+
+if TYPE_CHECKING:
+    from grasprefine.agents.q_model import SavedQModel
+
+TRAIN_COMMAND = "python benchmarks/train_cross_dqn.py --world WORLD --out FOLDER --install"
+"""How a cross-object DQN is trained for a world (the message of a world without one)."""
+
+
+def adaptation_settings() -> DQNConfig:
+    """Algorithm 1's settings while a pretrained network refines one object: ε from 0.1 (not 1.0) to 0.05,
+    a learning rate of 1e-3 (the paper's 5e-3 would unlearn the pretraining in a few steps), 40 steps per
+    episode; the paper's 25 episodes, γ, buffer, batch and target sync."""
+    return DQNConfig(epsilon_start=0.1, epsilon_min=0.05, learning_rate=1e-3, max_steps=40)
+
+
+@dataclass(frozen=True)
+class CrossDQNConfig:
+    """Settings of :class:`CrossDQNRefiner`.
+
+    Attributes:
+        model_path: the model file (None: the one shipped for the session's world).
+        dqn: Algorithm 1's settings on the object (:func:`adaptation_settings`); ``dqn.hidden`` is ignored (the
+            model's own widths apply).
+    """
+
+    model_path: str | None = None
+    dqn: DQNConfig = field(default_factory=adaptation_settings)
+
+    @property
+    def early_stop(self) -> bool:
+        """Whether the refinement ends at the first grasp meeting the stop rule (``dqn.early_stop``)."""
+        return self.dqn.early_stop
+
+
+class CrossDQNRefiner(ConfiguredRefiner[CrossDQNConfig]):
+    """Algorithm 1 from a Q-network trained across objects, on the encoder's observation (module docstring)."""
+
+    name: ClassVar[str] = "cross-dqn"
+    config_type = CrossDQNConfig
+
+    def __init__(self, config: CrossDQNConfig | None = None) -> None:
+        super().__init__(config)
+        self._models: dict[Path, SavedQModel] = {}
+
+    def model_for(self, world: str) -> SavedQModel:
+        """The configured model, else the one shipped for ``world`` (each file loaded once).
+
+        Raises:
+            ModelError: no file is configured and none ships for ``world``, or the file cannot be read.
+        """
+        from grasprefine.agents.q_model import load_q_model, shipped_q_model_path
+        from grasprefine.learning.model import ModelError
+
+        path = Path(self.config.model_path) if self.config.model_path else shipped_q_model_path(world)
+        if path is None:
+            raise ModelError(
+                f"no cross-object DQN ships for the {world} world: train one with `{TRAIN_COMMAND}` "
+                "(docs/learned.md) and give it as model_path"
+            )
+        if path not in self._models:
+            self._models[path] = load_q_model(path)
+        return self._models[path]
+
+    def search(self, session: RefinementSession, rng: np.random.Generator, log: EpisodeLog) -> None:
+        """Algorithm 1 on ``session``'s object from the pretrained Q-network (see :class:`Refiner`)."""
+        from grasprefine.agents.q_learning import DQNLearner, train
+        from grasprefine.agents.q_model import FeatureObservation
+
+        sim = session.simulator
+        model = self.model_for(sim.config.world)
+        check_physics(model.settings_digest, sim.config.digest)
+        with torch_threads(self.config.dqn.torch_threads):
+            learner = DQNLearner(self.config.dqn, copy.deepcopy(model.q_network))  # the shipped one stays as trained
+            train(FeatureObservation(GraspRefineEnv(session=session), model.quality_net), learner, rng, log)

@@ -1,0 +1,285 @@
+"""Training the cross-object DQN: Algorithm 1's learning over episodes on many training objects.
+
+Each episode is the paper's: a start grasp ``s_init``, up to ``max_steps`` ε-greedy Table I moves, each new
+grasp simulated N times (N = 3) with its mean score (paper eq. 1) as the reward, terminated when a grasp meets
+the paper objective's stop rule. Episodes run on the training objects in turn (urdfs 0–699 by default; the
+test objects urdfs 800–999 and every mesh never enter), ``starts_per_object`` per visit, in ``workers``
+processes. Start grasps are the object's labeller candidates, its failed ones first, each with probability
+``perturbed_fraction`` moved uniformly within ± ``perturbation``: the starts a refiner meets are candidates,
+and the moves back from a perturbed one are what the network must learn.
+
+The learner (:class:`~grasprefine.agents.q_learning.DQNLearner`: replay buffer, Adam on the TD error, target
+network) lives in this process. A worker plays its episodes with a copy of the Q-network as it stood when the
+job was sent; its transitions enter the buffer in the order the jobs were sent, followed by one gradient step
+per transition, so a run is the same for the same seed whatever the processes' speed. The crop encoder and the
+verdict (the shipped grasp-quality network of the world) stay frozen; only the Q-head learns.
+
+Why the three-trial reward and not the robust one: a robust estimate costs 10–50 samples per grasp against 3
+trials, so the same compute gives 5–15× fewer transitions; the refiner then runs under any objective, and
+keeps learning on the object from the rewards of the session's own objective.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing
+import sys
+from collections import deque
+from collections.abc import Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium.wrappers import TimeLimit
+
+from grasprefine.agents.dqn import DQNConfig
+from grasprefine.agents.q_learning import DQNLearner, QNetwork, epsilon_after, epsilon_greedy
+from grasprefine.agents.q_model import FeatureObservation, SavedQModel, feature_size
+from grasprefine.datasets import sha256
+from grasprefine.envs import GraspRefineEnv
+from grasprefine.evaluation import evaluate_object
+from grasprefine.learning.model import GraspQualityNet, load_model
+from grasprefine.objectives import STOP_SCORE, TRIALS, PaperObjective
+from grasprefine.objects import object_seed
+from grasprefine.refinement import MIN_WIDTH_PX, RefinementSession
+from grasprefine.sim import SimConfig
+from grasprefine.types import GraspRect, wrap_angle_deg
+
+
+def training_settings() -> DQNConfig:
+    """Algorithm 1's learner settings for training across objects: ε from 1.0 decaying per step by 0.9997 to
+    0.1 (≈ 7,700 steps), Adam at 1e-3, a 50,000-transition buffer, the target synced every 4 episodes; the
+    paper's γ 0.9, batch 32 and Q-head widths."""
+    return DQNConfig(
+        learning_rate=1e-3, epsilon_decay=0.9997, epsilon_min=0.1, buffer_size=50_000, target_sync_episodes=4
+    )
+
+
+@dataclass(frozen=True)
+class CrossDQNTrainConfig:
+    """Settings of :func:`train_cross_dqn`.
+
+    Attributes:
+        episodes: episodes in all.
+        starts_per_object: episodes per visit of an object (one process, one simulator).
+        max_steps: T, moves per episode.
+        trials: N, trials per grasp (the reward's).
+        perturbation: half-widths of a start's move from its candidate (x px, y px, θ deg, w px).
+        perturbed_fraction: probability that a start is moved from its candidate.
+        learner: the learner's settings (:func:`training_settings`).
+    """
+
+    episodes: int = 600
+    starts_per_object: int = 2
+    max_steps: int = 40
+    trials: int = TRIALS
+    perturbation: tuple[float, float, float, float] = (6.0, 6.0, 16.0, 6.0)
+    perturbed_fraction: float = 0.7
+    learner: DQNConfig = field(default_factory=training_settings)
+
+    def __post_init__(self) -> None:
+        if self.episodes < 1 or self.starts_per_object < 1 or self.max_steps < 1 or self.trials < 1:
+            raise ValueError(f"episodes, starts per object, steps and trials must be at least 1, got {self}")
+
+
+@dataclass(frozen=True)
+class EpisodeJob:
+    """One worker's task: ``starts`` episodes on one object with the Q-network's weights as sent."""
+
+    object: str
+    index: int
+    seed: int
+    epsilon: float
+    q_state: dict[str, torch.Tensor]
+    quality_model: str
+    sim_config: SimConfig
+    config: CrossDQNTrainConfig
+
+
+@dataclass(frozen=True)
+class EpisodeRecord:
+    """What a job's episodes gave: their transitions ``(s, a, r, s', terminal)`` and one line per episode."""
+
+    object: str
+    transitions: list[tuple[np.ndarray, int, float, np.ndarray, bool]]
+    episodes: list[dict[str, Any]]
+    reason: str = ""
+
+
+def train_cross_dqn(
+    objects: Sequence[str],
+    quality_model: Path,
+    sim_config: SimConfig | None = None,
+    config: CrossDQNTrainConfig | None = None,
+    seed: int = 0,
+    workers: int = 1,
+    progress: bool = True,
+) -> SavedQModel:
+    """Train a cross-object DQN on episodes over ``objects`` (see the module docstring); returns the model.
+
+    ``quality_model`` is the grasp-quality network whose encoder and verdict the Q-network reads (the shipped
+    one of the world). Objects without candidates, or that fail to load, are skipped and listed in the record.
+    """
+    from tqdm import tqdm
+
+    config = config or CrossDQNTrainConfig()
+    sim_config = sim_config or SimConfig()
+    quality = load_model(quality_model)
+    torch.manual_seed(seed)
+    learner = DQNLearner(config.learner, QNetwork(config.learner.hidden, state_dim=feature_size(quality.net)))
+    rng = np.random.default_rng(seed)
+    jobs = _jobs(objects, config, seed)
+    episodes: list[dict[str, Any]] = []
+    skipped: dict[str, str] = {}
+    losses: list[float] = []
+    steps, empty_visits = 0, 0
+    bar = tqdm(total=config.episodes, desc="cross-dqn", unit="episode", disable=not progress, file=sys.stderr)
+    with _pool(workers) as pool, bar:
+        pending: deque[Future] = deque()
+
+        def send() -> None:
+            spec, index = next(jobs)
+            weights = {k: v.detach().clone() for k, v in learner.q_network.state_dict().items()}
+            epsilon = epsilon_after(config.learner, steps)
+            job = EpisodeJob(spec, index, seed, epsilon, weights, str(quality_model), sim_config, config)
+            pending.append(pool.submit(_play, job) if pool else _done(_play(job)))
+
+        for _ in range(max(workers, 1)):
+            send()
+        while len(episodes) < config.episodes:
+            record: EpisodeRecord = pending.popleft().result()
+            if record.reason:
+                skipped[record.object] = record.reason
+            empty_visits = 0 if record.episodes else empty_visits + 1
+            if empty_visits > len(objects):
+                raise ValueError(f"no object of {len(objects)} has candidates to train on: {skipped}")
+            for transition in record.transitions:
+                learner.buffer.add(*transition)
+                steps += 1
+                if learner.ready:
+                    losses.append(learner.learn(learner.buffer.sample(config.learner.batch_size, rng)))
+            for episode in record.episodes:
+                episodes.append({**episode, "td_loss": float(np.mean(losses[-50:])) if losses else None})
+                if len(episodes) % config.learner.target_sync_episodes == 0:
+                    learner.sync_target()
+                bar.update()
+            if record.episodes:
+                bar.set_postfix_str(_summary(episodes[-50:]))
+            send()
+        for future in pending:
+            future.cancel()
+    training = {
+        "seed": seed,
+        "objects": len(dict.fromkeys(e["object"] for e in episodes)),
+        "object_range": [objects[0], objects[-1]] if objects else [],
+        "episodes": len(episodes),
+        "transitions": steps,
+        "skipped": skipped,
+        "config": json_ready(dataclasses.asdict(config)),
+        "quality_model": sha256(Path(quality_model))[:16],
+        "reward": f"mean score over {config.trials} trials (paper eq. 1), paper objective's stop rule",
+        "history": episodes,
+    }
+    return SavedQModel(quality.net, learner.q_network, sim_config.digest, sim_config.to_dict(), training)
+
+
+def json_ready(value: Any) -> Any:
+    """``value`` with tuples as lists (what JSON and ``torch.load(weights_only=True)`` both read back)."""
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_ready(v) for v in value]
+    return value
+
+
+def _summary(episodes: list[dict[str, Any]]) -> str:
+    solved = sum(e["terminated"] for e in episodes)
+    return f"solved {solved}/{len(episodes)}, mean return {np.mean([e['mean_reward'] for e in episodes]):+.2f}"
+
+
+def _jobs(objects: Sequence[str], config: CrossDQNTrainConfig, seed: int):
+    """(object, visit) pairs without end: the objects in a seeded order, again and again."""
+    order = np.random.default_rng(seed).permutation(len(objects))
+    visit = 0
+    while True:
+        yield objects[order[visit % len(objects)]], visit
+        visit += 1
+
+
+class _Done(Future):
+    """A future that holds its result already (the single-process path)."""
+
+
+def _done(record: EpisodeRecord) -> Future:
+    future = _Done()
+    future.set_result(record)
+    return future
+
+
+def _pool(workers: int):
+    if workers <= 1:
+        from contextlib import nullcontext
+
+        return nullcontext(None)
+    # spawn, not fork: this process may hold a GL context, which forked children can deadlock on.
+    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+
+
+_QUALITY_NETS: dict[str, GraspQualityNet] = {}
+
+
+def _play(job: EpisodeJob) -> EpisodeRecord:
+    """Run one job's episodes (in a worker process; see :class:`EpisodeJob`)."""
+    torch.set_num_threads(1)
+    if job.quality_model not in _QUALITY_NETS:
+        _QUALITY_NETS[job.quality_model] = load_model(Path(job.quality_model)).net
+    quality_net = _QUALITY_NETS[job.quality_model]
+    config = job.config
+    evaluation, sim, _ = evaluate_object(job.object, config.trials, sim_config=job.sim_config, workers=1)
+    if sim is None or not evaluation.candidates:
+        return EpisodeRecord(job.object, [], [], evaluation.reason or "no candidates")
+    rng = np.random.default_rng([job.seed, object_seed(job.object), job.index])
+    q_network = QNetwork(config.learner.hidden, state_dim=feature_size(quality_net))
+    q_network.load_state_dict(job.q_state)
+    failed = [c.rect for c, r in zip(evaluation.candidates, evaluation.results, strict=True) if not r.success]
+    others = [c.rect for c, r in zip(evaluation.candidates, evaluation.results, strict=True) if r.success]
+    transitions, episodes = [], []
+    try:
+        for k in range(config.starts_per_object):
+            pool = failed if failed and (k % 2 == 0 or not others) else others
+            start = _start(pool[int(rng.integers(len(pool)))], config, rng)
+            objective = PaperObjective(config.trials, STOP_SCORE)
+            session = RefinementSession(sim, start, objective, seed=0, workers=1)
+            env = TimeLimit(FeatureObservation(GraspRefineEnv(session=session), quality_net), config.max_steps)
+            state, _ = env.reset()
+            rewards, terminated, truncated = [], False, False
+            while not (terminated or truncated):
+                action = epsilon_greedy(q_network, state, job.epsilon, rng)
+                next_state, reward, terminated, truncated, _ = env.step(action)
+                transitions.append((state, action, float(reward), next_state, bool(terminated)))
+                rewards.append(float(reward))
+                state = next_state
+            episodes.append(
+                {
+                    "object": job.object,
+                    "steps": len(rewards),
+                    "mean_reward": float(np.mean(rewards)),
+                    "terminated": bool(terminated),
+                    "epsilon": job.epsilon,
+                    "trials": session.trials_used,
+                }
+            )
+    finally:
+        sim.close()
+    return EpisodeRecord(job.object, transitions, episodes)
+
+
+def _start(rect: GraspRect, config: CrossDQNTrainConfig, rng: np.random.Generator) -> GraspRect:
+    """A start grasp: ``rect``, moved uniformly within ± ``perturbation`` with probability ``perturbed_fraction``."""
+    if rng.random() >= config.perturbed_fraction:
+        return rect
+    dx, dy, dtheta, dw = np.asarray(config.perturbation) * rng.uniform(-1.0, 1.0, 4)
+    return GraspRect(rect.x + dx, rect.y + dy, wrap_angle_deg(rect.theta + dtheta), max(rect.w + dw, MIN_WIDTH_PX))
