@@ -1,10 +1,16 @@
 """Training the cross-object DQN: Algorithm 1's learning over episodes on many training objects.
 
 Each episode is the paper's: a start grasp ``s_init``, up to ``max_steps`` ε-greedy Table I moves, each new
-grasp simulated N times (N = 3) with its mean score (paper eq. 1) as the reward, terminated when a grasp meets
-the paper objective's stop rule. Episodes run on the training objects in turn (urdfs 0–699 by default; the
-test objects urdfs 800–999 and every mesh never enter), ``starts_per_object`` per visit, in ``workers``
-processes. Start grasps are the object's labeller candidates, its failed ones first, each with probability
+grasp judged by the training objective with its mean score (paper eq. 1) as the reward, terminated when a grasp
+meets that objective's stop rule. The training objective is the robust one, made cheaper for training
+(:func:`training_robust`: decisions from 5 samples on, at most 20, no confirmation, no centre phase): a grasp
+that fails costs ≈ 5 samples and a good one 20, against 10 and 35–70 at test. At 20 samples no estimate can be
+a confident success, so training episodes always run their ``max_steps`` and the network learns the discounted
+return of the robust score. ``robust=None`` trains on the paper's N trials instead (N = 3), whose stop rule
+most perturbed candidates in the realistic world pass at once (``docs/learned.md``).
+
+Episodes run on the training objects in turn (urdfs 0–699 by default; the test objects urdfs 800–999 and every
+mesh never enter), ``starts_per_object`` per visit, in ``workers`` processes. Start grasps are the object's labeller candidates, its failed ones first, each with probability
 ``perturbed_fraction`` moved uniformly within ± ``perturbation``: the starts a refiner meets are candidates,
 and the moves back from a perturbed one are what the network must learn.
 
@@ -13,10 +19,6 @@ network) lives in this process. A worker plays its episodes with a copy of the Q
 job was sent; its transitions enter the buffer in the order the jobs were sent, followed by one gradient step
 per transition, so a run is the same for the same seed whatever the processes' speed. The crop encoder and the
 verdict (the shipped grasp-quality network of the world) stay frozen; only the Q-head learns.
-
-Why the three-trial reward and not the robust one: a robust estimate costs 10–50 samples per grasp against 3
-trials, so the same compute gives 5–15× fewer transitions; the refiner then runs under any objective, and
-keeps learning on the object from the rewards of the session's own objective.
 """
 
 from __future__ import annotations
@@ -42,7 +44,8 @@ from grasprefine.datasets import sha256
 from grasprefine.envs import GraspRefineEnv
 from grasprefine.evaluation import evaluate_object
 from grasprefine.learning.model import GraspQualityNet, load_model
-from grasprefine.objectives import STOP_SCORE, TRIALS, PaperObjective
+from grasprefine.objectives import STOP_SCORE, TRIALS, Objective, PaperObjective, make_objective
+from grasprefine.objectives.robust import RobustConfig
 from grasprefine.objects import object_seed
 from grasprefine.refinement import MIN_WIDTH_PX, RefinementSession
 from grasprefine.sim import SimConfig
@@ -58,6 +61,12 @@ def training_settings() -> DQNConfig:
     )
 
 
+def training_robust() -> RobustConfig:
+    """The robust objective's settings while training: decisions from 5 samples (a clear miss costs 5, not
+    10), 20 at most (a good grasp costs 20, not 35–70), no confirmation and no centre phase."""
+    return RobustConfig(min_samples=5, max_samples=20, confirm=False, centre_budget=0)
+
+
 @dataclass(frozen=True)
 class CrossDQNTrainConfig:
     """Settings of :func:`train_cross_dqn`.
@@ -66,16 +75,20 @@ class CrossDQNTrainConfig:
         episodes: episodes in all.
         starts_per_object: episodes per visit of an object (one process, one simulator).
         max_steps: T, moves per episode.
-        trials: N, trials per grasp (the reward's).
+        trials: N, trials per grasp of the paper objective (the reward's where ``robust`` is None, and the
+            trials that tell a start's candidates that fail from those that succeed).
+        robust: the robust objective's settings of the training episodes (:func:`training_robust`); None: the
+            paper objective's N trials.
         perturbation: half-widths of a start's move from its candidate (x px, y px, θ deg, w px).
         perturbed_fraction: probability that a start is moved from its candidate.
         learner: the learner's settings (:func:`training_settings`).
     """
 
-    episodes: int = 600
+    episodes: int = 300
     starts_per_object: int = 2
-    max_steps: int = 40
+    max_steps: int = 20
     trials: int = TRIALS
+    robust: RobustConfig | None = field(default_factory=training_robust)
     perturbation: tuple[float, float, float, float] = (6.0, 6.0, 16.0, 6.0)
     perturbed_fraction: float = 0.7
     learner: DQNConfig = field(default_factory=training_settings)
@@ -83,6 +96,12 @@ class CrossDQNTrainConfig:
     def __post_init__(self) -> None:
         if self.episodes < 1 or self.starts_per_object < 1 or self.max_steps < 1 or self.trials < 1:
             raise ValueError(f"episodes, starts per object, steps and trials must be at least 1, got {self}")
+
+    def objective(self) -> Objective:
+        """The objective of the training episodes."""
+        if self.robust is None:
+            return PaperObjective(self.trials, STOP_SCORE)
+        return make_objective("robust", self.robust)
 
 
 @dataclass(frozen=True)
@@ -180,7 +199,7 @@ def train_cross_dqn(
         "skipped": skipped,
         "config": json_ready(dataclasses.asdict(config)),
         "quality_model": sha256(Path(quality_model))[:16],
-        "reward": f"mean score over {config.trials} trials (paper eq. 1), paper objective's stop rule",
+        "objective": config.objective().name,
         "history": episodes,
     }
     return SavedQModel(quality.net, learner.q_network, sim_config.digest, sim_config.to_dict(), training)
@@ -251,8 +270,7 @@ def _play(job: EpisodeJob) -> EpisodeRecord:
         for k in range(config.starts_per_object):
             pool = failed if failed and (k % 2 == 0 or not others) else others
             start = _start(pool[int(rng.integers(len(pool)))], config, rng)
-            objective = PaperObjective(config.trials, STOP_SCORE)
-            session = RefinementSession(sim, start, objective, seed=0, workers=1)
+            session = RefinementSession(sim, start, config.objective(), seed=0, workers=1)
             env = TimeLimit(FeatureObservation(GraspRefineEnv(session=session), quality_net), config.max_steps)
             state, _ = env.reset()
             rewards, terminated, truncated = [], False, False
