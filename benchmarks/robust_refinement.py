@@ -15,8 +15,9 @@ with the budget after its colon (samples, cache hits free), the objective's earl
 (``--centre-budget``). Its final grasp is then verified on the objective's fresh samples (50, p ≥ 0.9 by
 default; never used by a search). Samples are the start's estimate, the search's and the centre phase's; the
 wall time is the refinement's (search and centre), without the verification. Every row is appended to
-``OUT/rows.jsonl`` as it finishes, with the settings digest, the centre budget and (the learned refiner's) the
-digest of its model file, so an interrupted run resumes where it stopped and never mixes other settings in.
+``OUT/rows.jsonl`` as it finishes, with the settings digest, the centre budget and (the learned refiner's and
+the cross-object DQN's) the digest of its model file, so an interrupted run resumes where it stopped and never
+mixes other settings in.
 
 Prints one Markdown row per refiner: refinements, searches that met the stop rule, verified robust successes
 (with the Wilson interval), the median samples to a verified success (a refinement that does not verify
@@ -65,13 +66,19 @@ class Settings:
         return make_objective("robust", RobustConfig(centre_budget=self.centre_budget))
 
 
-def model_digest(path: str | None, world: str) -> str | None:
-    """The first 16 hex digits of the SHA-256 of the learned refiner's model file (``path``, else the one
-    shipped for ``world`` and the robust objective, else the paper world's it falls back to)."""
+def model_digests(path: str | None, world: str) -> dict[str, str]:
+    """By refiner, the first 16 hex digits of the SHA-256 of its model file: the learned refiner's (``path``,
+    else the one shipped for ``world`` and the robust objective, else the paper world's it falls back to) and
+    the cross-object DQN's (the one shipped for ``world``, else the realistic world's), where it ships."""
+    from grasprefine.agents.cross_dqn import FALLBACK_WORLD
+    from grasprefine.agents.q_model import shipped_q_model_path
     from grasprefine.learning.model import default_model_path, shipped_model_path
 
-    file = Path(path) if path else shipped_model_path(world, "robust") or default_model_path()
-    return hashlib.sha256(file.read_bytes()).hexdigest()[:16]
+    files = {
+        "learned": Path(path) if path else shipped_model_path(world, "robust") or default_model_path(),
+        "cross-dqn": shipped_q_model_path(world) or shipped_q_model_path(FALLBACK_WORLD),
+    }
+    return {name: hashlib.sha256(file.read_bytes()).hexdigest()[:16] for name, file in files.items() if file}
 
 
 def failed_start(job: tuple[str, int, Settings]) -> dict:
@@ -190,13 +197,13 @@ def main() -> None:
         rows_path = args.out / "rows.jsonl"
         done = [json.loads(line) for line in rows_path.read_text().splitlines()] if rows_path.exists() else []
         variant = {"settings_digest": digest, "centre_budget": args.centre_budget}
-        model = model_digest(args.model, args.world)
+        models = model_digests(args.model, args.world)
         done = [
             r
             for r in done
             if r["variant"] == variant
             and (r["object"], tuple(r["start"])) in starts
-            and r.get("model") == (model if r["refiner"] == "learned" else None)
+            and r.get("model") == models.get(r["refiner"])
         ]
         finished = {(r["object"], r["refiner"], r["budget"]) for r in done}
         jobs = [
@@ -208,7 +215,7 @@ def main() -> None:
         with rows_path.open("a") as out:
             for row in pool.map(refine, jobs):
                 row["variant"] = variant
-                row["model"] = model if row["refiner"] == "learned" else None
+                row["model"] = models.get(row["refiner"])
                 out.write(json.dumps(row) + "\n")
                 out.flush()
                 done.append(row)

@@ -9,14 +9,16 @@ objects (:mod:`grasprefine.agents.cross_dqn_training`). Exploration therefore st
 the network already points at better grasps, and keeps learning on the object from what the simulator answers.
 
 The model is the configured file, else the one shipped for the session's world
-(:data:`~grasprefine.agents.q_model.SHIPPED_Q_MODELS`); a world without one is a
-:class:`~grasprefine.learning.model.ModelError` naming the command that trains it. A model trained under other
-simulator settings warns (:class:`~grasprefine.agents.learned.PhysicsMismatchWarning`).
+(:data:`~grasprefine.agents.q_model.SHIPPED_Q_MODELS`), else the realistic world's, with an
+:class:`~grasprefine.agents.learned.ObjectiveMismatchWarning` naming the command that trains one for the
+session's world. A model trained under other simulator settings warns
+(:class:`~grasprefine.agents.learned.PhysicsMismatchWarning`), as the learned refiner's does.
 """
 
 from __future__ import annotations
 
 import copy
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, ClassVar
@@ -26,7 +28,7 @@ import numpy as np
 from grasprefine.agents.base import EpisodeLog
 from grasprefine.agents.configured import ConfiguredRefiner
 from grasprefine.agents.dqn import DQNConfig
-from grasprefine.agents.learned import check_physics
+from grasprefine.agents.learned import ObjectiveMismatchWarning, check_physics
 from grasprefine.agents.threads import torch_threads
 from grasprefine.envs import GraspRefineEnv
 from grasprefine.refinement import RefinementSession
@@ -35,7 +37,9 @@ if TYPE_CHECKING:
     from grasprefine.agents.q_model import SavedQModel
 
 TRAIN_COMMAND = "python benchmarks/train_cross_dqn.py --world WORLD --out FOLDER --install"
-"""How a cross-object DQN is trained for a world (the message of a world without one)."""
+"""How a cross-object DQN is trained for a world (the warning of a world without one)."""
+FALLBACK_WORLD = "realistic"
+"""The world whose shipped model serves a world without its own."""
 
 
 def adaptation_settings() -> DQNConfig:
@@ -75,20 +79,26 @@ class CrossDQNRefiner(ConfiguredRefiner[CrossDQNConfig]):
         self._models: dict[Path, SavedQModel] = {}
 
     def model_for(self, world: str) -> SavedQModel:
-        """The configured model, else the one shipped for ``world`` (each file loaded once).
+        """The configured model, else the one shipped for ``world``, else :data:`FALLBACK_WORLD`'s with an
+        :class:`ObjectiveMismatchWarning` (each file loaded once).
 
         Raises:
-            ModelError: no file is configured and none ships for ``world``, or the file cannot be read.
+            ModelError: the file cannot be read, or no model ships at all.
         """
         from grasprefine.agents.q_model import load_q_model, shipped_q_model_path
         from grasprefine.learning.model import ModelError
 
         path = Path(self.config.model_path) if self.config.model_path else shipped_q_model_path(world)
         if path is None:
-            raise ModelError(
-                f"no cross-object DQN ships for the {world} world: train one with `{TRAIN_COMMAND}` "
-                "(docs/learned.md) and give it as model_path"
+            warnings.warn(
+                f"no cross-object DQN ships for the {world} world: using the {FALLBACK_WORLD} world's; train one "
+                f"with `{TRAIN_COMMAND}` (docs/learned.md)",
+                ObjectiveMismatchWarning,
+                stacklevel=3,
             )
+            path = shipped_q_model_path(FALLBACK_WORLD)
+        if path is None:
+            raise ModelError(f"no cross-object DQN file in the package; train one with `{TRAIN_COMMAND}`")
         if path not in self._models:
             self._models[path] = load_q_model(path)
         return self._models[path]

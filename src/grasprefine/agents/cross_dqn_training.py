@@ -10,9 +10,10 @@ return of the robust score. ``robust=None`` trains on the paper's N trials inste
 most perturbed candidates in the realistic world pass at once (``docs/learned.md``).
 
 Episodes run on the training objects in turn (urdfs 0–699 by default; the test objects urdfs 800–999 and every
-mesh never enter), ``starts_per_object`` per visit, in ``workers`` processes. Start grasps are the object's labeller candidates, its failed ones first, each with probability
-``perturbed_fraction`` moved uniformly within ± ``perturbation``: the starts a refiner meets are candidates,
-and the moves back from a perturbed one are what the network must learn.
+mesh never enter), ``starts_per_object`` per visit, in ``workers`` processes. Start grasps are the object's
+labeller candidates, those that fail their N trials first, each with probability ``perturbed_fraction`` moved
+uniformly within ± ``perturbation``: the starts a refiner meets are candidates, and the moves back from a
+perturbed one are what the network must learn.
 
 The learner (:class:`~grasprefine.agents.q_learning.DQNLearner`: replay buffer, Adam on the TD error, target
 network) lives in this process. A worker plays its episodes with a copy of the Q-network as it stood when the
