@@ -18,7 +18,6 @@ and the training record.
 
 from __future__ import annotations
 
-import dataclasses
 import importlib.resources
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,9 +29,8 @@ import torch
 
 from grasprefine.agents.q_learning import QNetwork
 from grasprefine.envs.wrappers import CropObservation
-from grasprefine.learning.config import ModelConfig
-from grasprefine.learning.crop import CropConfig, opening_m
-from grasprefine.learning.model import HEIGHT_UNIT_M, GraspQualityNet, ModelError
+from grasprefine.learning.crop import opening_m
+from grasprefine.learning.model import HEIGHT_UNIT_M, GraspQualityNet, ModelError, net_from_record, net_record
 
 Q_MODEL_FORMAT = "grasprefine-crossdqn/1"
 """Format tag of a saved cross-object DQN."""
@@ -118,21 +116,13 @@ class SavedQModel:
 def save_q_model(path: Path, model: SavedQModel, hidden: tuple[int, ...]) -> None:
     """Write ``model`` (Q-head of widths ``hidden``) to ``path`` (parents created)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    net = model.quality_net
-    torch.save(
-        {
-            "format": Q_MODEL_FORMAT,
-            "model_config": dataclasses.asdict(net.config),
-            "crop_config": dataclasses.asdict(net.crop),
-            "quality_state_dict": {k: v.detach().clone() for k, v in net.state_dict().items()},
-            "hidden": list(hidden),
-            "q_state_dict": {k: v.detach().clone() for k, v in model.q_network.state_dict().items()},
-            "settings_digest": model.settings_digest,
-            "sim_config": model.sim_config,
-            "training": model.training,
-        },
-        path,
-    )
+    networks = {
+        "quality_net": net_record(model.quality_net),
+        "hidden": list(hidden),
+        "q_state_dict": {k: v.detach().clone() for k, v in model.q_network.state_dict().items()},
+    }
+    record = {"format": Q_MODEL_FORMAT, **networks, "settings_digest": model.settings_digest}
+    torch.save(record | {"sim_config": model.sim_config, "training": model.training}, path)
 
 
 def load_q_model(path: Path) -> SavedQModel:
@@ -146,10 +136,7 @@ def load_q_model(path: Path) -> SavedQModel:
     data = torch.load(path, map_location="cpu", weights_only=True)
     if not isinstance(data, dict) or data.get("format") != Q_MODEL_FORMAT:
         raise ModelError(f"{path} is not a {Q_MODEL_FORMAT} model")
-    config = ModelConfig(**{**data["model_config"], "channels": tuple(data["model_config"]["channels"])})
-    quality_net = GraspQualityNet(config, CropConfig(**data["crop_config"]))
-    quality_net.load_state_dict(data["quality_state_dict"])
-    quality_net.eval()
+    quality_net = net_from_record(data["quality_net"])
     q_network = QNetwork(tuple(data["hidden"]), state_dim=feature_size(quality_net))
     q_network.load_state_dict(data["q_state_dict"])
     return SavedQModel(quality_net, q_network, data["settings_digest"], data["sim_config"], data["training"])

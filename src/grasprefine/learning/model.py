@@ -104,22 +104,29 @@ class SavedModel:
         return str(self.training.get("objective", "paper"))
 
 
+def net_record(net: GraspQualityNet) -> dict[str, Any]:
+    """The network as plain data: its architecture, crop geometry and weights (:func:`net_from_record`)."""
+    return {
+        "model_config": dataclasses.asdict(net.config),
+        "crop_config": dataclasses.asdict(net.crop),
+        "state_dict": {k: v.detach().clone() for k, v in net.state_dict().items()},
+    }
+
+
+def net_from_record(record: dict[str, Any]) -> GraspQualityNet:
+    """The network of a :func:`net_record`, in eval mode."""
+    config = ModelConfig(**{**record["model_config"], "channels": tuple(record["model_config"]["channels"])})
+    net = GraspQualityNet(config, CropConfig(**record["crop_config"]))
+    net.load_state_dict(record["state_dict"])
+    net.eval()
+    return net
+
+
 def save_model(path: Path, model: SavedModel) -> None:
     """Write ``model`` to ``path`` (parents created)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    net = model.net
-    torch.save(
-        {
-            "format": MODEL_FORMAT,
-            "model_config": dataclasses.asdict(net.config),
-            "crop_config": dataclasses.asdict(net.crop),
-            "state_dict": {k: v.detach().clone() for k, v in net.state_dict().items()},
-            "settings_digest": model.settings_digest,
-            "sim_config": model.sim_config,
-            "training": model.training,
-        },
-        path,
-    )
+    record = {"format": MODEL_FORMAT, **net_record(model.net), "settings_digest": model.settings_digest}
+    torch.save(record | {"sim_config": model.sim_config, "training": model.training}, path)
 
 
 SHIPPED_MODELS: dict[tuple[str, str], str] = {
@@ -156,11 +163,7 @@ def load_model(path: Path | None = None) -> SavedModel:
     data = torch.load(path, map_location="cpu", weights_only=True)
     if not isinstance(data, dict) or data.get("format") != MODEL_FORMAT:
         raise ModelError(f"{path} is not a {MODEL_FORMAT} model")
-    config = ModelConfig(**{**data["model_config"], "channels": tuple(data["model_config"]["channels"])})
-    net = GraspQualityNet(config, CropConfig(**data["crop_config"]))
-    net.load_state_dict(data["state_dict"])
-    net.eval()
-    return SavedModel(net, data["settings_digest"], data["sim_config"], data["training"])
+    return SavedModel(net_from_record(data), data["settings_digest"], data["sim_config"], data["training"])
 
 
 def default_model_path() -> Path:
