@@ -1,13 +1,13 @@
 """The recipe of the shipped cross-object DQN: Algorithm 1 over episodes on urdfs training objects.
 
-    python benchmarks/train_cross_dqn.py --world realistic --objects 300 --episodes 600 --workers 2 \\
+    python benchmarks/train_cross_dqn.py --world realistic --objects 150 --episodes 300 --workers 2 \\
         --out out/cross-dqn --install
 
 Trains :func:`~grasprefine.agents.cross_dqn_training.train_cross_dqn` on urdfs 0…N−1 (the training split: no
 validation or test object) in ``--world``'s default settings, on the encoder of the grasp-quality model shipped
 for that world under the robust objective (``--quality`` for another file), seed ``--seed``. Writes to
 ``--out``: ``model.pt``, ``training.json`` (the record, one line per episode) and ``curves.png`` (episode
-return, share of episodes that reached a grasp meeting the stop rule, TD loss, ε, each over 50 episodes).
+return, simulated trials or samples per episode, TD loss, ε, each over 50 episodes).
 ``--install`` copies the model into the package (:data:`~grasprefine.agents.q_model.SHIPPED_Q_MODELS`).
 """
 
@@ -46,7 +46,7 @@ def write_curves(path: Path, history: list[dict]) -> None:
 
     panels = [
         ("mean_reward", "mean reward of an episode (paper eq. 1)"),
-        ("terminated", "share of episodes ending at the stop rule"),
+        ("trials", "trials or samples per episode"),
         ("td_loss", "TD loss (mean of the last 50 steps)"),
         ("epsilon", "ε at the episode's start"),
     ]

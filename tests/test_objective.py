@@ -201,6 +201,8 @@ def test_every_refiner_ends_inside_the_robust_success_region_of_the_bar(bar, nam
     with contextlib.ExitStack() as stack:
         if name == "learned":  # no model ships for robust success in the paper world: it says so, and searches
             stack.enter_context(pytest.warns(ObjectiveMismatchWarning, match="no learned model ships"))
+        if name == "cross-dqn":  # nor a cross-object DQN: it uses the realistic world's, and says so
+            stack.enter_context(pytest.warns(ObjectiveMismatchWarning, match="no cross-object DQN ships"))
         result = run_refiner(make_refiner(name), session, seed=0)
     verification = result.verification
     assert not result.start_result.success and result.solved

@@ -15,6 +15,7 @@ from typer.testing import CliRunner
 from grasprefine.agents import REFINERS, CEMConfig, DQNConfig, make_refiner, run_refiner
 from grasprefine.agents.base import EpisodeLog
 from grasprefine.agents.baselines import HillClimbRefiner
+from grasprefine.agents.learned import ObjectiveMismatchWarning
 from grasprefine.cli import app
 from grasprefine.envs import DEFAULT_OBJECT, DEFAULT_START
 from grasprefine.objectives.paper import PaperObjective, ResultCache, cache_key
@@ -141,7 +142,10 @@ def test_a_result_dates_every_evaluation_and_episode_end_in_trials_and_the_figur
 def test_every_refiner_rescues_the_failed_bar_grasp(bar, name):
     # Start 15 px off the bar's centre line and 30° off perpendicular: it fails.
     session = RefinementSession(bar, DEFAULT_START, budget=PaperObjective.default_budget)
-    result = run_refiner(make_refiner(name), session, seed=0)
+    with contextlib.ExitStack() as stack:
+        if name == "cross-dqn":  # no cross-object DQN ships for the paper world: it uses the realistic one's
+            stack.enter_context(pytest.warns(ObjectiveMismatchWarning, match="no cross-object DQN ships"))
+        result = run_refiner(make_refiner(name), session, seed=0)
     assert not result.start_result.success
     assert result.best_result.success and result.verified_success
     assert result.trials_used <= PaperObjective.default_budget
