@@ -3,8 +3,9 @@
     python benchmarks/train_cross_dqn.py --world realistic --objects 150 --episodes 300 --workers 2 \\
         --out out/cross-dqn --install
 
-Trains :func:`~grasprefine.agents.cross_dqn_training.train_cross_dqn` on urdfs 0…N−1 (the training split: no
-validation or test object) in ``--world``'s default settings, on the encoder of the grasp-quality model shipped
+Trains :func:`~grasprefine.agents.cross_dqn_training.train_cross_dqn` on urdfs FIRST…FIRST+N−1 (``--first``,
+``--objects``; within the training split: no validation or test object), continuing ``--init``'s training
+where one is given, in ``--world``'s default settings, on the encoder of the grasp-quality model shipped
 for that world under the robust objective (``--quality`` for another file), seed ``--seed``. Writes to
 ``--out``: ``model.pt``, ``training.json`` (the record, one line per episode) and ``curves.png`` (episode
 return, simulated trials or samples per episode, TD loss, ε, each over 50 episodes).
@@ -16,16 +17,15 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from grasprefine.agents.cross_dqn_training import CrossDQNTrainConfig, train_cross_dqn
-from grasprefine.agents.q_model import SHIPPED_Q_MODELS, save_q_model, shipped_q_model_path
+from grasprefine.agents.q_model import SHIPPED_Q_MODELS, load_q_model, save_q_model, shipped_q_model_path
 from grasprefine.learning.dataset import SPLITS
-from grasprefine.learning.model import shipped_model_path
+from grasprefine.learning.model import ModelError, shipped_model_path
 from grasprefine.sim import SimConfig
 
 WINDOW = 50
@@ -66,22 +66,32 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, required=True, help="folder for model.pt, training.json, curves.png")
     parser.add_argument("--world", default="realistic", choices=sorted(SHIPPED_Q_MODELS), help="physics world")
-    parser.add_argument("--objects", type=int, default=len(SPLITS["train"]), help="training objects urdfs 0…N−1")
+    parser.add_argument("--objects", type=int, default=len(SPLITS["train"]), help="training objects: this many")
+    parser.add_argument("--first", type=int, default=0, help="the first training object, urdfs:FIRST")
+    parser.add_argument("--init", type=Path, help="a cross-object DQN file whose training to continue")
     parser.add_argument("--episodes", type=int, default=CrossDQNTrainConfig().episodes)
     parser.add_argument("--quality", type=Path, help="grasp-quality model whose encoder is used")
     parser.add_argument("--workers", type=int, default=2, help="processes playing episodes")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--install", action="store_true", help="also copy the model into the package")
     args = parser.parse_args()
-    if not 0 < args.objects <= len(SPLITS["train"]):
-        sys.exit(f"--objects must be 1–{len(SPLITS['train'])} (the training split), got {args.objects}")
+    if not (args.objects > 0 and args.first >= 0 and args.first + args.objects <= len(SPLITS["train"])):
+        parser.error(f"--first and --objects must stay within the training split, urdfs 0–{len(SPLITS['train']) - 1}")
     quality = args.quality or shipped_model_path(args.world, "robust")
     if quality is None or not quality.is_file():
-        sys.exit(f"no grasp-quality model for the {args.world} world: give --quality (see docs/learned.md)")
-    objects = [f"urdfs:{i}" for i in SPLITS["train"][: args.objects]]
+        parser.error(f"no grasp-quality model for the {args.world} world: give --quality (see docs/learned.md)")
+    objects = [f"urdfs:{i}" for i in SPLITS["train"][args.first : args.first + args.objects]]
+    init = None
+    if args.init is not None:
+        try:
+            init = load_q_model(args.init)
+        except ModelError as error:
+            parser.error(f"--init {args.init}: {error}")
     config = CrossDQNTrainConfig(episodes=args.episodes)
     began = time.perf_counter()
-    model = train_cross_dqn(objects, quality, SimConfig(world=args.world), config, seed=args.seed, workers=args.workers)
+    model = train_cross_dqn(
+        objects, quality, SimConfig(world=args.world), config, seed=args.seed, workers=args.workers, init=init
+    )
     seconds = time.perf_counter() - began
     model.training["seconds"] = round(seconds, 1)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -14,6 +14,7 @@ import torch
 from grasprefine.agents import CrossDQNConfig, make_refiner, run_refiner
 from grasprefine.agents.cross_dqn_training import CrossDQNTrainConfig, train_cross_dqn
 from grasprefine.agents.learned import ObjectiveMismatchWarning, PhysicsMismatchWarning
+from grasprefine.agents.q_learning import epsilon_after
 from grasprefine.agents.q_model import (
     EXTRA_INPUTS,
     FeatureObservation,
@@ -75,6 +76,17 @@ def test_training_is_seeded_learns_only_the_head_and_records_its_episodes(tiny):
     assert record["episodes"] == 2 and record["objective"] == "paper" and record["objects"] == 1
     assert record["transitions"] == sum(e["steps"] for e in record["history"]) <= 6
     assert all(e["object"] == DEFAULT_OBJECT and 1 <= e["steps"] <= 3 for e in record["history"])
+
+
+def test_training_continues_a_model_where_it_stopped(tiny):
+    model, _ = tiny
+    more = train_cross_dqn([DEFAULT_OBJECT], default_model_path(), config=QUICK, seed=2, progress=False, init=model)
+    first, later = model.training, more.training
+    assert later["episodes"] == 4 and later["history"][:2] == first["history"]
+    assert later["transitions"] == first["transitions"] + sum(e["steps"] for e in later["history"][2:])
+    assert later["history"][2]["epsilon"] == epsilon_after(QUICK.learner, first["transitions"]) < 1.0
+    with pytest.raises(ValueError, match="trained under settings"):
+        train_cross_dqn([DEFAULT_OBJECT], default_model_path(), SimConfig(world="realistic"), QUICK, init=model)
 
 
 def test_the_model_file_round_trips_and_a_foreign_file_is_refused(tiny, tmp_path):

@@ -137,11 +137,14 @@ def train_cross_dqn(
     seed: int = 0,
     workers: int = 1,
     progress: bool = True,
+    init: SavedQModel | None = None,
 ) -> SavedQModel:
     """Train a cross-object DQN on episodes over ``objects`` (see the module docstring); returns the model.
 
     ``quality_model`` is the grasp-quality network whose encoder and verdict the Q-network reads (the shipped
     one of the world). Objects without candidates, or that fail to load, are skipped and listed in the record.
+    ``init`` continues the training of a model (its Q-head, its ε schedule where it stopped, its record): it
+    must have been trained under ``sim_config``. The replay buffer starts empty.
     """
     from tqdm import tqdm
 
@@ -149,13 +152,19 @@ def train_cross_dqn(
     sim_config = sim_config or SimConfig()
     quality = load_model(quality_model)
     torch.manual_seed(seed)
-    learner = DQNLearner(config.learner, QNetwork(config.learner.hidden, state_dim=feature_size(quality.net)))
+    if init is not None and init.settings_digest != sim_config.digest:
+        raise ValueError(f"the model to continue was trained under settings {init.settings_digest}, not these")
+    q_network = QNetwork(config.learner.hidden, state_dim=feature_size(quality.net))
+    if init is not None:
+        q_network.load_state_dict(init.q_network.state_dict())
+    learner = DQNLearner(config.learner, q_network)
     rng = np.random.default_rng(seed)
     jobs = _jobs(objects, config, seed)
+    earlier = {} if init is None else init.training
     episodes: list[dict[str, Any]] = []
-    skipped: dict[str, str] = {}
+    skipped: dict[str, str] = dict(earlier.get("skipped", {}))
     losses: list[float] = []
-    steps, empty_visits = 0, 0
+    steps, empty_visits = int(earlier.get("transitions", 0)), 0
     bar = tqdm(total=config.episodes, desc="cross-dqn", unit="episode", disable=not progress, file=sys.stderr)
     with _pool(workers) as pool, bar:
         pending: deque[Future] = deque()
@@ -191,10 +200,11 @@ def train_cross_dqn(
             send()
         for future in pending:
             future.cancel()
+    episodes = [*earlier.get("history", []), *episodes]
     training = {
         "seed": seed,
         "objects": len(dict.fromkeys(e["object"] for e in episodes)),
-        "object_range": [objects[0], objects[-1]] if objects else [],
+        "object_range": _range_of([*earlier.get("object_range", []), *objects]),
         "episodes": len(episodes),
         "transitions": steps,
         "skipped": skipped,
@@ -204,6 +214,16 @@ def train_cross_dqn(
         "history": episodes,
     }
     return SavedQModel(quality.net, learner.q_network, sim_config.digest, sim_config.to_dict(), training)
+
+
+def _range_of(specs: Sequence[str]) -> list[str]:
+    """The first and last ``urdfs:N`` of ``specs`` by index (the specifications themselves otherwise)."""
+    if not specs:
+        return []
+    if all(spec.startswith("urdfs:") for spec in specs):
+        ordered = sorted(specs, key=lambda spec: int(spec.split(":")[1]))
+        return [ordered[0], ordered[-1]]
+    return [specs[0], specs[-1]]
 
 
 def json_ready(value: Any) -> Any:
