@@ -30,7 +30,14 @@ import torch
 from grasprefine.agents.q_learning import QNetwork
 from grasprefine.envs.wrappers import CropObservation
 from grasprefine.learning.crop import opening_m
-from grasprefine.learning.model import HEIGHT_UNIT_M, GraspQualityNet, ModelError, net_from_record, net_record
+from grasprefine.learning.model import (
+    HEIGHT_UNIT_M,
+    GraspQualityNet,
+    ModelError,
+    TrainedInWorld,
+    net_from_record,
+    net_record,
+)
 
 Q_MODEL_FORMAT = "grasprefine-crossdqn/1"
 """Format tag of a saved cross-object DQN."""
@@ -90,7 +97,7 @@ class FeatureObservation(gym.ObservationWrapper):
 
 
 @dataclass(frozen=True)
-class SavedQModel:
+class SavedQModel(TrainedInWorld):
     """A trained cross-object DQN with what it was trained on.
 
     Attributes:
@@ -106,11 +113,6 @@ class SavedQModel:
     settings_digest: str
     sim_config: dict[str, Any] = field(default_factory=dict)
     training: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def world(self) -> str:
-        """The world its training episodes were simulated in."""
-        return str(self.sim_config.get("world", "paper"))
 
 
 def save_q_model(path: Path, model: SavedQModel, hidden: tuple[int, ...]) -> None:

@@ -77,8 +77,19 @@ class GraspQualityNet(nn.Module):
         return np.concatenate(probabilities), np.concatenate(scores)
 
 
+class TrainedInWorld:
+    """The world a saved model's training simulated, read from its ``sim_config`` (a base of the saved models)."""
+
+    sim_config: dict[str, Any]
+
+    @property
+    def world(self) -> str:
+        """The world its training data were simulated in (``paper`` for models older than worlds)."""
+        return str(self.sim_config.get("world", "paper"))
+
+
 @dataclass(frozen=True)
-class SavedModel:
+class SavedModel(TrainedInWorld):
     """A trained network with what it was trained on.
 
     Attributes:
@@ -92,11 +103,6 @@ class SavedModel:
     settings_digest: str
     sim_config: dict[str, Any] = field(default_factory=dict)
     training: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def world(self) -> str:
-        """The world its training data were simulated in (``paper`` for models older than worlds)."""
-        return str(self.sim_config.get("world", "paper"))
 
     @property
     def objective(self) -> str:
