@@ -27,6 +27,7 @@ from grasprefine.agents.q_model import SHIPPED_Q_MODELS, load_q_model, save_q_mo
 from grasprefine.learning.dataset import SPLITS
 from grasprefine.learning.model import ModelError, shipped_model_path
 from grasprefine.sim import SimConfig
+from grasprefine.sim.worlds import WORLDS
 
 WINDOW = 50
 """Episodes per point of the curves."""
@@ -65,7 +66,7 @@ def write_curves(path: Path, history: list[dict]) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, required=True, help="folder for model.pt, training.json, curves.png")
-    parser.add_argument("--world", default="realistic", choices=sorted(SHIPPED_Q_MODELS), help="physics world")
+    parser.add_argument("--world", default="realistic", choices=sorted(WORLDS), help="physics world")
     parser.add_argument("--objects", type=int, default=len(SPLITS["train"]), help="training objects: this many")
     parser.add_argument("--first", type=int, default=0, help="the first training object, urdfs:FIRST")
     parser.add_argument("--init", type=Path, help="a cross-object DQN file whose training to continue")
@@ -77,6 +78,8 @@ def main() -> None:
     args = parser.parse_args()
     if not (args.objects > 0 and args.first >= 0 and args.first + args.objects <= len(SPLITS["train"])):
         parser.error(f"--first and --objects must stay within the training split, urdfs 0–{len(SPLITS['train']) - 1}")
+    if args.install and args.world not in SHIPPED_Q_MODELS:
+        parser.error(f"--install: no cross-object DQN file is registered for the {args.world} world; use model_path")
     quality = args.quality or shipped_model_path(args.world, "robust")
     if quality is None or not quality.is_file():
         parser.error(f"no grasp-quality model for the {args.world} world: give --quality (see docs/learned.md)")
@@ -95,7 +98,7 @@ def main() -> None:
     seconds = time.perf_counter() - began
     model.training["seconds"] = round(seconds, 1)
     args.out.mkdir(parents=True, exist_ok=True)
-    save_q_model(args.out / "model.pt", model, config.learner.hidden)
+    save_q_model(args.out / "model.pt", model)
     (args.out / "training.json").write_text(json.dumps(model.training, indent=1) + "\n")
     write_curves(args.out / "curves.png", model.training["history"])
     history = model.training["history"]

@@ -13,8 +13,9 @@ import torch
 
 from grasprefine.agents import CrossDQNConfig, make_refiner, run_refiner
 from grasprefine.agents.cross_dqn_training import CrossDQNTrainConfig, train_cross_dqn
+from grasprefine.agents.dqn import DQNConfig
 from grasprefine.agents.learned import ObjectiveMismatchWarning, PhysicsMismatchWarning
-from grasprefine.agents.q_learning import epsilon_after
+from grasprefine.agents.q_learning import QNetwork, epsilon_after
 from grasprefine.agents.q_model import (
     EXTRA_INPUTS,
     FeatureObservation,
@@ -26,13 +27,19 @@ from grasprefine.agents.q_model import (
 from grasprefine.envs import DEFAULT_OBJECT, DEFAULT_START, GraspRefineEnv
 from grasprefine.learning.crop import grasp_crop, opening_m
 from grasprefine.learning.dataset import SPLITS
-from grasprefine.learning.model import ModelError, default_model_path, load_model
+from grasprefine.learning.model import HEIGHT_UNIT_M, ModelError, default_model_path, load_model, shipped_model_path
 from grasprefine.pipeline.config import run_config
 from grasprefine.refinement import Action, RefinementSession
 from grasprefine.sim import SimConfig
 
-QUICK = CrossDQNTrainConfig(episodes=2, starts_per_object=2, max_steps=3, robust=None)
-"""Two 3-step episodes on the bar, judged by the paper's 3 trials."""
+QUICK = CrossDQNTrainConfig(
+    episodes=2,
+    starts_per_object=2,
+    max_steps=3,
+    robust=None,
+    learner=DQNConfig(learning_rate=1e-3, batch_size=2, learning_starts=2),
+)
+"""Two 3-step episodes on the bar, judged by the paper's 3 trials, learning from the second transition on."""
 
 
 def quick_model(seed: int):
@@ -44,7 +51,7 @@ def tiny(tmp_path_factory):
     """A cross-object DQN trained for two short episodes on the bar, and its file."""
     model = quick_model(seed=0)
     path = tmp_path_factory.mktemp("cross-dqn") / "model.pt"
-    save_q_model(path, model, QUICK.learner.hidden)
+    save_q_model(path, model)
     return model, path
 
 
@@ -58,7 +65,10 @@ def test_the_observation_is_the_encoders_view_of_the_current_grasp(bar_sim):
     assert rect.x == DEFAULT_START.x + 1 and vector.shape == (feature_size(net),) and vector.dtype == np.float32
     crop = grasp_crop(bar_sim.sensed_depth(0), rect, bar_sim.camera, net.crop)
     probability, score = net.predict(crop[None], np.array([opening_m(rect, bar_sim.camera)]))
+    features = net.features(torch.from_numpy(crop)[None, None] / HEIGHT_UNIT_M)[0].detach().numpy()
+    np.testing.assert_allclose(vector[:-EXTRA_INPUTS], features, rtol=1e-5)
     verdict, relative, angle = vector[-EXTRA_INPUTS:-7], vector[-7:-3], vector[-3:-1]
+    assert vector[-1] == pytest.approx(opening_m(rect, bar_sim.camera) / HEIGHT_UNIT_M, rel=1e-6)
     np.testing.assert_allclose(verdict, [probability[0], score[0]], rtol=1e-5)
     np.testing.assert_allclose(relative, [0.1, 0.0, 0.0, 0.0], atol=1e-6)  # one px in x over the scale of 10
     np.testing.assert_allclose(angle, [np.cos(np.deg2rad(rect.theta)), np.sin(np.deg2rad(rect.theta))], rtol=1e-6)
@@ -70,6 +80,10 @@ def test_training_is_seeded_learns_only_the_head_and_records_its_episodes(tiny):
     weights = model.q_network.state_dict()
     assert all(torch.equal(v, again.q_network.state_dict()[k]) for k, v in weights.items())
     assert any(not torch.equal(v, other.q_network.state_dict()[k]) for k, v in weights.items())
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(0)
+        untrained = QNetwork(QUICK.learner.hidden, state_dim=feature_size(model.quality_net)).state_dict()
+    assert any(not torch.equal(v, untrained[k]) for k, v in weights.items())  # the head learnt
     shipped_encoder = load_model(default_model_path()).net.state_dict()
     assert all(torch.equal(v, model.quality_net.state_dict()[k]) for k, v in shipped_encoder.items())
     record = model.training
@@ -87,6 +101,8 @@ def test_training_continues_a_model_where_it_stopped(tiny):
     assert later["history"][2]["epsilon"] == epsilon_after(QUICK.learner, first["transitions"]) < 1.0
     with pytest.raises(ValueError, match="trained under settings"):
         train_cross_dqn([DEFAULT_OBJECT], default_model_path(), SimConfig(world="realistic"), QUICK, init=model)
+    with pytest.raises(ValueError, match="read the encoder"):
+        train_cross_dqn([DEFAULT_OBJECT], shipped_model_path("realistic", "robust"), config=QUICK, init=model)
 
 
 def test_the_model_file_round_trips_and_a_foreign_file_is_refused(tiny, tmp_path):
@@ -94,6 +110,7 @@ def test_the_model_file_round_trips_and_a_foreign_file_is_refused(tiny, tmp_path
     loaded = load_q_model(path)
     state = torch.randn(5, feature_size(model.quality_net))
     assert torch.equal(loaded.q_network(state), model.q_network(state))
+    assert all(torch.equal(v, loaded.quality_net.state_dict()[k]) for k, v in model.quality_net.state_dict().items())
     assert loaded.settings_digest == SimConfig().digest and loaded.world == "paper"
     assert loaded.training["episodes"] == 2
     with pytest.raises(ModelError, match="is not a grasprefine-crossdqn/1 model"):

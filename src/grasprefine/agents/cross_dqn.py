@@ -5,8 +5,9 @@ the grasp's offsets from ``s_init``. This refiner runs the same Algorithm 1 (:fu
 .train`: Table I moves, the mean score as reward, the session's stop rule, a replay buffer and a target
 network), but on the ``state+crop`` observation as the grasp-quality network's encoder reads it
 (:mod:`grasprefine.agents.q_model`), and from a Q-network trained beforehand on the episodes of many training
-objects (:mod:`grasprefine.agents.cross_dqn_training`). Exploration therefore starts low (ε 0.1, not 1.0):
-the network already points at better grasps, and keeps learning on the object from what the simulator answers.
+objects (:mod:`grasprefine.agents.cross_dqn_training`). Exploration therefore starts low (ε 0.1, not 1.0): the
+network is meant to point at better grasps (docs/benchmarks.md measures how far it does), and it keeps learning
+on the object from what the simulator answers.
 
 The model is the configured file, else the one shipped for the session's world
 (:data:`~grasprefine.agents.q_model.SHIPPED_Q_MODELS`), else the realistic world's, with an
@@ -28,7 +29,7 @@ import numpy as np
 from grasprefine.agents.base import EpisodeLog
 from grasprefine.agents.configured import ConfiguredRefiner
 from grasprefine.agents.dqn import DQNConfig
-from grasprefine.agents.learned import ObjectiveMismatchWarning, check_physics
+from grasprefine.agents.learned import ObjectiveMismatchWarning, check_objective, check_physics
 from grasprefine.agents.threads import torch_threads
 from grasprefine.envs import GraspRefineEnv
 from grasprefine.refinement import RefinementSession
@@ -36,16 +37,18 @@ from grasprefine.refinement import RefinementSession
 if TYPE_CHECKING:
     from grasprefine.agents.q_model import SavedQModel
 
-TRAIN_COMMAND = "python benchmarks/train_cross_dqn.py --world WORLD --out FOLDER --install"
-"""How a cross-object DQN is trained for a world (the warning of a world without one)."""
+TRAIN_COMMAND = "python benchmarks/train_cross_dqn.py --world WORLD --quality MODEL --out FOLDER"
+"""How a cross-object DQN is trained for a world (the warning of a world without one; the file it writes is
+then given as ``[cross-dqn] model_path``)."""
 FALLBACK_WORLD = "realistic"
 """The world whose shipped model serves a world without its own."""
 
 
 def adaptation_settings() -> DQNConfig:
-    """Algorithm 1's settings while a pretrained network refines one object: ε from 0.1 (not 1.0) to 0.05,
-    a learning rate of 1e-3 (the paper's 5e-3 would unlearn the pretraining in a few steps), 40 steps per
-    episode; the paper's 25 episodes, γ, buffer, batch and target sync."""
+    """Algorithm 1's settings while a pretrained network refines one object: ε 0.1 (not 1.0), decaying by 0.999
+    per step (≈ 0.096 after 40 steps, the 0.05 floor after ≈ 690), a learning rate of 1e-3 (a fifth of the
+    paper's: a pretrained network is adjusted, not learnt afresh; not tuned), 40 steps per episode; the paper's
+    25 episodes, γ, buffer, batch and target sync."""
     return DQNConfig(epsilon_start=0.1, epsilon_min=0.05, learning_rate=1e-3, max_steps=40)
 
 
@@ -92,7 +95,7 @@ class CrossDQNRefiner(ConfiguredRefiner[CrossDQNConfig]):
         if path is None:
             warnings.warn(
                 f"no cross-object DQN ships for the {world} world: using the {FALLBACK_WORLD} world's; train one "
-                f"with `{TRAIN_COMMAND}` (docs/learned.md)",
+                f"with `{TRAIN_COMMAND}` and give it as model_path (docs/learned.md)",
                 ObjectiveMismatchWarning,
                 stacklevel=3,
             )
@@ -110,6 +113,7 @@ class CrossDQNRefiner(ConfiguredRefiner[CrossDQNConfig]):
 
         sim = session.simulator
         model = self.model_for(sim.config.world)
+        check_objective(model.objective, session.objective.name)
         check_physics(model.settings_digest, sim.config.digest)
         with torch_threads(self.config.dqn.torch_threads):
             learner = DQNLearner(self.config.dqn, copy.deepcopy(model.q_network))  # the shipped one stays as trained

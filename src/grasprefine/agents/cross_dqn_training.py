@@ -9,17 +9,18 @@ a confident success, so training episodes always run their ``max_steps`` and the
 return of the robust score. ``robust=None`` trains on the paper's N trials instead (N = 3), whose stop rule
 most perturbed candidates in the realistic world pass at once (``docs/learned.md``).
 
-Episodes run on the training objects in turn (urdfs 0–699 by default; the test objects urdfs 800–999 and every
+Episodes run on the training objects in turn (the recipe: urdfs 0–149; the test objects urdfs 800–999 and every
 mesh never enter), ``starts_per_object`` per visit, in ``workers`` processes. Start grasps are the object's
-labeller candidates, those that fail their N trials first, each with probability ``perturbed_fraction`` moved
-uniformly within ± ``perturbation``: the starts a refiner meets are candidates, and the moves back from a
-perturbed one are what the network must learn.
+labeller candidates, drawn alternately from those that fail their N trials and those that pass (where there are
+both), each with probability ``perturbed_fraction`` moved uniformly within ± ``perturbation``: the starts a
+refiner meets are candidates, and the moves back from a perturbed one are what the network must learn.
 
 The learner (:class:`~grasprefine.agents.q_learning.DQNLearner`: replay buffer, Adam on the TD error, target
 network) lives in this process. A worker plays its episodes with a copy of the Q-network as it stood when the
 job was sent; its transitions enter the buffer in the order the jobs were sent, followed by one gradient step
-per transition, so a run is the same for the same seed whatever the processes' speed. The crop encoder and the
-verdict (the shipped grasp-quality network of the world) stay frozen; only the Q-head learns.
+per transition, so a run is the same for the same seed and number of workers whatever the processes' speed.
+The crop encoder and the verdict (the shipped grasp-quality network of the world) stay frozen; only the Q-head
+learns.
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ from gymnasium.wrappers import TimeLimit
 from grasprefine.agents.dqn import DQNConfig
 from grasprefine.agents.q_learning import DQNLearner, QNetwork, epsilon_after, epsilon_greedy
 from grasprefine.agents.q_model import FeatureObservation, SavedQModel, feature_size
+from grasprefine.agents.threads import torch_threads
 from grasprefine.datasets import sha256
 from grasprefine.envs import GraspRefineEnv
 from grasprefine.evaluation import evaluate_object
@@ -151,16 +153,20 @@ def train_cross_dqn(
     config = config or CrossDQNTrainConfig()
     sim_config = sim_config or SimConfig()
     quality = load_model(quality_model)
-    torch.manual_seed(seed)
+    quality_digest = sha256(Path(quality_model))[:16]
+    earlier = {} if init is None else init.training
     if init is not None and init.settings_digest != sim_config.digest:
         raise ValueError(f"the model to continue was trained under settings {init.settings_digest}, not these")
-    q_network = QNetwork(config.learner.hidden, state_dim=feature_size(quality.net))
+    if init is not None and earlier.get("quality_model") != quality_digest:
+        raise ValueError(f"the model to continue read the encoder {earlier.get('quality_model')}, not {quality_digest}")
+    with torch.random.fork_rng(devices=[]):  # the caller's torch generator is left as it was
+        torch.manual_seed(seed)
+        q_network = QNetwork(config.learner.hidden, state_dim=feature_size(quality.net))
     if init is not None:
         q_network.load_state_dict(init.q_network.state_dict())
     learner = DQNLearner(config.learner, q_network)
     rng = np.random.default_rng(seed)
-    jobs = _jobs(objects, config, seed)
-    earlier = {} if init is None else init.training
+    jobs = _jobs(objects, seed)
     episodes: list[dict[str, Any]] = []
     skipped: dict[str, str] = dict(earlier.get("skipped", {}))
     losses: list[float] = []
@@ -176,9 +182,12 @@ def train_cross_dqn(
             job = EpisodeJob(spec, index, seed, epsilon, weights, str(quality_model), sim_config, config)
             pending.append(pool.submit(_play, job) if pool else _done(_play(job)))
 
-        for _ in range(max(workers, 1)):
+        def needed() -> bool:  # do the episodes played and in flight fall short of the total?
+            return len(episodes) + len(pending) * config.starts_per_object < config.episodes
+
+        while len(pending) < max(workers, 1) and needed():
             send()
-        while len(episodes) < config.episodes:
+        while pending:
             record: EpisodeRecord = pending.popleft().result()
             if record.reason:
                 skipped[record.object] = record.reason
@@ -197,9 +206,8 @@ def train_cross_dqn(
                 bar.update()
             if record.episodes:
                 bar.set_postfix_str(_summary(episodes[-50:]))
-            send()
-        for future in pending:
-            future.cancel()
+            if needed():
+                send()
     episodes = [*earlier.get("history", []), *episodes]
     training = {
         "seed": seed,
@@ -209,7 +217,7 @@ def train_cross_dqn(
         "transitions": steps,
         "skipped": skipped,
         "config": json_ready(dataclasses.asdict(config)),
-        "quality_model": sha256(Path(quality_model))[:16],
+        "quality_model": quality_digest,
         "objective": config.objective().name,
         "history": episodes,
     }
@@ -240,7 +248,7 @@ def _summary(episodes: list[dict[str, Any]]) -> str:
     return f"solved {solved}/{len(episodes)}, mean return {np.mean([e['mean_reward'] for e in episodes]):+.2f}"
 
 
-def _jobs(objects: Sequence[str], config: CrossDQNTrainConfig, seed: int):
+def _jobs(objects: Sequence[str], seed: int):
     """(object, visit) pairs without end: the objects in a seeded order, again and again."""
     order = np.random.default_rng(seed).permutation(len(objects))
     visit = 0
@@ -249,12 +257,9 @@ def _jobs(objects: Sequence[str], config: CrossDQNTrainConfig, seed: int):
         visit += 1
 
 
-class _Done(Future):
-    """A future that holds its result already (the single-process path)."""
-
-
 def _done(record: EpisodeRecord) -> Future:
-    future = _Done()
+    """A future that holds its result already (the single-process path)."""
+    future: Future = Future()
     future.set_result(record)
     return future
 
@@ -272,14 +277,21 @@ _QUALITY_NETS: dict[str, GraspQualityNet] = {}
 
 
 def _play(job: EpisodeJob) -> EpisodeRecord:
-    """Run one job's episodes (in a worker process; see :class:`EpisodeJob`)."""
-    torch.set_num_threads(1)
+    """Run one job's episodes (in a worker process, or in this one with one worker; see :class:`EpisodeJob`)."""
+    with torch_threads(1):
+        return _play_episodes(job)
+
+
+def _play_episodes(job: EpisodeJob) -> EpisodeRecord:
+    """:func:`_play` under its thread setting."""
     if job.quality_model not in _QUALITY_NETS:
         _QUALITY_NETS[job.quality_model] = load_model(Path(job.quality_model)).net
     quality_net = _QUALITY_NETS[job.quality_model]
     config = job.config
     evaluation, sim, _ = evaluate_object(job.object, config.trials, sim_config=job.sim_config, workers=1)
     if sim is None or not evaluation.candidates:
+        if sim is not None:
+            sim.close()
         return EpisodeRecord(job.object, [], [], evaluation.reason or "no candidates")
     rng = np.random.default_rng([job.seed, object_seed(job.object), job.index])
     q_network = QNetwork(config.learner.hidden, state_dim=feature_size(quality_net))

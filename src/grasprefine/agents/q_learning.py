@@ -49,6 +49,7 @@ class QNetwork(nn.Module):
     def __init__(self, hidden: tuple[int, ...] = (256, 128, 64), state_dim: int = 4, actions: int = N_ACTIONS) -> None:
         super().__init__()
         self.state_dim = state_dim
+        self.hidden = hidden
         layers: list[nn.Module] = []
         width = state_dim
         for size in hidden:

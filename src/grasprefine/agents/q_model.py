@@ -7,7 +7,8 @@ Q-network sees what generalises across objects: the observation of a grasp is a 
   :class:`~grasprefine.learning.model.GraspQualityNet`, frozen: they already tell graspable from not),
 * that network's own verdict on the grasp (success probability and predicted mean score),
 * the grasp relative to ``s_init`` (the paper's 4-D state, lattice units over ``relative_scale``),
-* the grasp's image angle as (cos θ, sin θ) (the moves of Table I are in image axes, the crop in grasp axes),
+* the grasp's image angle as (cos θ, sin θ) (the moves of Table I are in image axes, the crop in grasp axes;
+  θ is wrapped to [-90°, 90°), so sin θ jumps from +1 to −1 across ±90°, where the crop turns by a half-turn),
 * its opening on the table plane (metres over :data:`~grasprefine.learning.model.HEIGHT_UNIT_M`),
 
 and the Q-head is the paper's MLP (:class:`~grasprefine.agents.q_learning.QNetwork`: 256-128-64, LayerNorm,
@@ -63,7 +64,7 @@ def observation_vectors(
     crops_t = torch.from_numpy(np.asarray(crops, dtype=np.float32))
     opening_t = torch.from_numpy(np.asarray(openings_m, dtype=np.float32))
     features = quality_net.features(crops_t.unsqueeze(1) / HEIGHT_UNIT_M)
-    logits, score = quality_net(crops_t, opening_t)
+    logits, score = quality_net.verdict(features, opening_t)
     verdicts = torch.stack([torch.sigmoid(logits), score], dim=1)
     scaled_opening = (opening_t / HEIGHT_UNIT_M).unsqueeze(1)
     vector = torch.cat([features, verdicts, torch.from_numpy(np.asarray(extras, np.float32)), scaled_opening], 1)
@@ -115,12 +116,12 @@ class SavedQModel(TrainedInWorld):
     training: dict[str, Any] = field(default_factory=dict)
 
 
-def save_q_model(path: Path, model: SavedQModel, hidden: tuple[int, ...]) -> None:
-    """Write ``model`` (Q-head of widths ``hidden``) to ``path`` (parents created)."""
+def save_q_model(path: Path, model: SavedQModel) -> None:
+    """Write ``model`` to ``path`` (parents created)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     networks = {
         "quality_net": net_record(model.quality_net),
-        "hidden": list(hidden),
+        "hidden": list(model.q_network.hidden),
         "q_state_dict": {k: v.detach().clone() for k, v in model.q_network.state_dict().items()},
     }
     record = {"format": Q_MODEL_FORMAT, **networks, "settings_digest": model.settings_digest}

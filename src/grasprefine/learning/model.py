@@ -56,7 +56,10 @@ class GraspQualityNet(nn.Module):
 
     def forward(self, crops: torch.Tensor, opening: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``crops`` (B, S, S) heights in metres, ``opening`` (B,) metres → (logits (B,), scores (B,))."""
-        features = self.features(crops.unsqueeze(1) / HEIGHT_UNIT_M)
+        return self.verdict(self.features(crops.unsqueeze(1) / HEIGHT_UNIT_M), opening)
+
+    def verdict(self, features: torch.Tensor, opening: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The head on encoder ``features`` (B, F) and ``opening`` (B,) metres → (logits (B,), scores (B,))."""
         out = self.head(torch.cat([features, (opening / HEIGHT_UNIT_M).unsqueeze(1)], dim=1))
         return out[:, 0], torch.tanh(out[:, 1])
 
@@ -78,14 +81,21 @@ class GraspQualityNet(nn.Module):
 
 
 class TrainedInWorld:
-    """The world a saved model's training simulated, read from its ``sim_config`` (a base of the saved models)."""
+    """The world and objective of a saved model's training, read from its ``sim_config`` and ``training`` record
+    (a base of the saved models)."""
 
     sim_config: dict[str, Any]
+    training: dict[str, Any]
 
     @property
     def world(self) -> str:
         """The world its training data were simulated in (``paper`` for models older than worlds)."""
         return str(self.sim_config.get("world", "paper"))
+
+    @property
+    def objective(self) -> str:
+        """The objective it learned (``paper``: success in all N trials; ``robust``: the robust success rate)."""
+        return str(self.training.get("objective", "paper"))
 
 
 @dataclass(frozen=True)
@@ -103,11 +113,6 @@ class SavedModel(TrainedInWorld):
     settings_digest: str
     sim_config: dict[str, Any] = field(default_factory=dict)
     training: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def objective(self) -> str:
-        """The objective it learned (``paper``: success in all N trials; ``robust``: the robust success rate)."""
-        return str(self.training.get("objective", "paper"))
 
 
 def net_record(net: GraspQualityNet) -> dict[str, Any]:
