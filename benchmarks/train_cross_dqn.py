@@ -105,7 +105,8 @@ def main() -> None:
     last = history[-WINDOW:]
     print(
         f"{len(history)} episodes on {model.training['objects']} objects, {model.training['transitions']} transitions "
-        f"in {seconds / 60:.1f} min; last {len(last)}: {sum(e['terminated'] for e in last)} reached the stop rule"
+        f"in {seconds / 60:.1f} min; last {len(last)}: mean reward {np.mean([e['mean_reward'] for e in last]):+.2f}, "
+        f"{sum(e['terminated'] for e in last)} ended at the stop rule"
     )
     if args.install:
         target = shipped_q_model_path(args.world, present=False)
