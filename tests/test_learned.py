@@ -125,7 +125,7 @@ def test_the_refiner_takes_the_model_of_its_world_and_objective_or_says_it_has_n
     with pytest.warns(ObjectiveMismatchWarning) as caught:
         configured.model_for("paper", "robust")
     assert [str(w.message).split(":")[0] for w in caught] == [
-        "the learned model learned the paper objective, this search is for the robust objective"
+        "the refiner's model learned the paper objective, this search is for the robust objective"
     ]
 
 

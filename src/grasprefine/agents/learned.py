@@ -229,7 +229,7 @@ def check_objective(model_objective: str, session_objective: str) -> None:
     """Warn (:class:`ObjectiveMismatchWarning`) when a model that learned one objective serves a search for another."""
     if model_objective != session_objective:
         warnings.warn(
-            f"the learned model learned the {model_objective} objective, this search is for the {session_objective} "
+            f"the refiner's model learned the {model_objective} objective, this search is for the {session_objective} "
             "objective: its probabilities are not what the search needs (train one: see docs/learned.md)",
             ObjectiveMismatchWarning,
             stacklevel=4,
@@ -240,7 +240,7 @@ def check_physics(model_digest: str, session_digest: str) -> None:
     """Warn (:class:`PhysicsMismatchWarning`) when a model meets simulator settings it was not trained under."""
     if model_digest != session_digest:
         warnings.warn(
-            f"the learned model was trained under simulator settings {model_digest}, this simulator's are "
+            f"the refiner's model was trained under simulator settings {model_digest}, this simulator's are "
             f"{session_digest}: its predictions may not hold (retrain: see docs/learned.md)",
             PhysicsMismatchWarning,
             stacklevel=3,
