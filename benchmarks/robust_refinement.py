@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import hashlib
 import json
 import multiprocessing
 import statistics
@@ -41,6 +40,7 @@ from learned_vs_search import median_censored, unseen_objects
 
 from grasprefine.agents import make_refiner, run_refiner
 from grasprefine.agents.learned import LearnedConfig
+from grasprefine.datasets import sha256
 from grasprefine.evaluation import evaluate_object
 from grasprefine.objectives import make_objective
 from grasprefine.objectives.robust import RobustConfig
@@ -78,7 +78,7 @@ def model_digests(path: str | None, world: str) -> dict[str, str]:
         "learned": Path(path) if path else shipped_model_path(world, "robust") or default_model_path(),
         "cross-dqn": shipped_q_model_path(world) or shipped_q_model_path(FALLBACK_WORLD),
     }
-    return {name: hashlib.sha256(file.read_bytes()).hexdigest()[:16] for name, file in files.items() if file}
+    return {name: sha256(file)[:16] for name, file in files.items() if file}
 
 
 def failed_start(job: tuple[str, int, Settings]) -> dict:

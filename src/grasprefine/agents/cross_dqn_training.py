@@ -26,6 +26,7 @@ learns.
 from __future__ import annotations
 
 import dataclasses
+import json
 import multiprocessing
 import sys
 from collections import deque
@@ -216,7 +217,7 @@ def train_cross_dqn(
         "episodes": len(episodes),
         "transitions": steps,
         "skipped": skipped,
-        "config": json_ready(dataclasses.asdict(config)),
+        "config": json.loads(json.dumps(dataclasses.asdict(config))),  # tuples as lists, as torch.load reads them
         "quality_model": quality_digest,
         "objective": config.objective().name,
         "history": episodes,
@@ -232,15 +233,6 @@ def _range_of(specs: Sequence[str]) -> list[str]:
         ordered = sorted(specs, key=lambda spec: int(spec.split(":")[1]))
         return [ordered[0], ordered[-1]]
     return [specs[0], specs[-1]]
-
-
-def json_ready(value: Any) -> Any:
-    """``value`` with tuples as lists (what JSON and ``torch.load(weights_only=True)`` both read back)."""
-    if isinstance(value, dict):
-        return {k: json_ready(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [json_ready(v) for v in value]
-    return value
 
 
 def _summary(episodes: list[dict[str, Any]]) -> str:

@@ -19,7 +19,6 @@ and the training record.
 
 from __future__ import annotations
 
-import importlib.resources
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,6 +37,7 @@ from grasprefine.learning.model import (
     TrainedInWorld,
     net_from_record,
     net_record,
+    packaged_model,
 )
 
 Q_MODEL_FORMAT = "grasprefine-crossdqn/1"
@@ -148,8 +148,4 @@ def load_q_model(path: Path) -> SavedQModel:
 def shipped_q_model_path(world: str, *, present: bool = True) -> Path | None:
     """The package's cross-object DQN for ``world`` (:data:`SHIPPED_Q_MODELS`); None where none is registered or
     (``present``) its file is not in the package."""
-    name = SHIPPED_Q_MODELS.get(world)
-    if name is None:
-        return None
-    path = Path(str(importlib.resources.files("grasprefine.learning") / "models" / name))
-    return path if path.is_file() or not present else None
+    return packaged_model(SHIPPED_Q_MODELS.get(world), present=present)

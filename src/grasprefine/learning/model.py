@@ -152,13 +152,16 @@ objective they are trained for; a file that is not there has not been trained ye
 def shipped_model_path(world: str, objective: str, *, present: bool = True) -> Path | None:
     """The package's model file for ``world`` and ``objective`` (:data:`SHIPPED_MODELS`); None where none is
     registered or (``present``) its file is not in the package."""
-    name = SHIPPED_MODELS.get((world, objective))
-    path = None if name is None else _packaged(name)
-    return None if path is None or (present and not path.is_file()) else path
+    return packaged_model(SHIPPED_MODELS.get((world, objective)), present=present)
 
 
-def _packaged(name: str) -> Path:
-    return Path(str(importlib.resources.files("grasprefine.learning") / "models" / name))
+def packaged_model(name: str | None, *, present: bool = True) -> Path | None:
+    """The path of the package's model file ``name`` (``grasprefine/learning/models/``); None for no name or
+    (``present``) a file that is not in the package."""
+    if name is None:
+        return None
+    path = Path(str(importlib.resources.files("grasprefine.learning") / "models" / name))
+    return None if present and not path.is_file() else path
 
 
 def load_model(path: Path | None = None) -> SavedModel:
@@ -180,4 +183,4 @@ def load_model(path: Path | None = None) -> SavedModel:
 def default_model_path() -> Path:
     """The pretrained model shipped inside the package for the paper world and objective
     (``grasprefine/learning/models/default.pt``)."""
-    return _packaged(SHIPPED_MODELS[("paper", "paper")])
+    return packaged_model(SHIPPED_MODELS[("paper", "paper")], present=False)
