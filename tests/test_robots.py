@@ -179,8 +179,14 @@ def ur5_cube():
 
 def test_each_robot_places_the_hand_with_its_own_joints(ur5_cube, cube_sim):
     assert len(ur5_cube.ids.pose_qpos) == 6 and len(cube_sim.ids.pose_qpos) == 4
-    # The arm's links and base count as the robot's geoms (touching the object with them is a touch).
-    assert len(ur5_cube.ids.gripper_geoms) == len(cube_sim.ids.gripper_geoms) + 7
+    # The touch sensor counts contacts of the robot's whole subtree: the arm's base and links are part of it.
+    from grasprefine._mujoco import mujoco
+    from grasprefine.sim.scene import TOUCH_SENSOR
+
+    for sim, root in ((ur5_cube, "ur5_base"), (cube_sim, "gripper")):
+        sensor = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SENSOR, TOUCH_SENSOR)
+        assert sim.model.sensor_objid[sensor] == mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, root)
+        assert sim.model.sensor_objtype[sensor] == mujoco.mjtObj.mjOBJ_XBODY  # the body's subtree
 
 
 def test_mujoco_arm_is_the_dh_arm(ur5_cube):

@@ -217,6 +217,31 @@ def test_dexnet_kit_mesh_settles_renders_and_can_be_grasped():
     assert len(result.trials) == 3 and all(t.sim_error is None for t in result.trials)
 
 
+@pytest.mark.parametrize("robot", ["floating", "ur5"])
+def test_trials_stepped_by_rollout_are_the_trials_stepped_one_by_one(robot):
+    # Without an observer the waypoint paths (descent, lift, carry) run as one mujoco.rollout call each; with
+    # one, every step is an mj_step from Python. Same steps from the same state: the same trial, to the bit, for a
+    # grasp held through the carry and shake, one that turns in the hand, one that clips the bar's end and lifts
+    # nothing, and a miss that touches nothing.
+    sim = GraspSimulator("box:0.12x0.03x0.03", SimConfig(world="realistic", robot=robot))
+    grasps = [(0.0, 90.0), (0.05, 60.0), (0.08, 0.0), (0.15, 0.0)]
+    outcomes = set()
+    steps = []
+    for x, theta in grasps:
+        world = sim.to_world(rect_at(sim, x, 0.0, theta, 0.06))
+        for trial in range(2):
+            stepped = sim.seeded_trial(world, seed=5, trial_index=trial, observer=lambda data: steps.append(1))
+            assert sim.seeded_trial(world, seed=5, trial_index=trial) == stepped
+            outcomes.add((stepped.outcome, stepped.touched))
+    assert outcomes == {
+        (Outcome.LIFTED_STABLE, True),
+        (Outcome.LIFTED_ROTATED, True),
+        (Outcome.NO_LIFT, True),
+        (Outcome.NO_LIFT, False),
+    }
+    assert len(steps) > 8 * 500  # the observed trials did run step by step
+
+
 def test_forced_instability_is_a_simulation_error_logged_and_leaves_no_mujoco_log(tmp_path, monkeypatch, caplog):
     # Mid-trial the object is given an absurd velocity: MuJoCo warns (huge velocity), resets the state, and the
     # trial must report it as its simulation error, never a success; the warning goes to logging, not a file.

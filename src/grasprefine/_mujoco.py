@@ -15,6 +15,7 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco
+from mujoco import rollout
 
 log = logging.getLogger("grasprefine.mujoco")
 
@@ -58,4 +59,4 @@ def raised_warnings(data: mujoco.MjData) -> list[str]:
     return [w.name for w in INSTABILITY_WARNINGS if data.warning[w].number > 0]
 
 
-__all__ = ["INSTABILITY_WARNINGS", "clear_warnings", "mujoco", "raised_warnings", "route_warnings"]
+__all__ = ["INSTABILITY_WARNINGS", "clear_warnings", "mujoco", "raised_warnings", "rollout", "route_warnings"]

@@ -62,15 +62,15 @@ class Robot(Protocol):
         name: its name in :data:`grasprefine.robots.ROBOTS` and ``SimConfig.robot``.
         pose_joints: names of the MuJoCo joints that place the hand, in the order of their servos (the
             scene's first actuators).
-        bodies: names of the robot's MuJoCo bodies besides the hand's (collisions with them count as touches).
     """
 
     name: str
     pose_joints: tuple[str, ...]
-    bodies: tuple[str, ...]
 
     def add_to_scene(self, spec: mujoco.MjSpec, config: SimConfig) -> None:
-        """Add the robot with the hand (body ``gripper``), its pose servos, then the opening servo, to ``spec``."""
+        """Add the robot with the hand (body ``gripper``), its pose servos, then the opening servo, to ``spec``;
+        every body of the robot hangs below one child of the world body (its contacts with the object are
+        touches)."""
         ...
 
     def driver(self, config: SimConfig) -> PoseDriver:

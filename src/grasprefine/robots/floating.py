@@ -47,7 +47,6 @@ class FloatingRobot:
 
     name = "floating"
     pose_joints = ("gripper_x", "gripper_y", "gripper_z", "gripper_yaw")
-    bodies = ()
 
     def add_to_scene(self, spec: mujoco.MjSpec, config: SimConfig) -> None:
         """The hand's body on its four joints, their servos, the opening servo."""

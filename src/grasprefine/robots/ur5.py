@@ -245,7 +245,6 @@ class Ur5Robot:
 
     name = "ur5"
     pose_joints = tuple(f"ur5_joint{i}" for i in range(1, 7))
-    bodies = ("ur5_base", *(f"ur5_link{i}" for i in range(1, 7)))
 
     def add_to_scene(self, spec: mujoco.MjSpec, config: SimConfig) -> None:
         """The base, six links with their joints, the hand at the flange, the joint servos, the opening servo."""

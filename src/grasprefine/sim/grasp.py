@@ -16,7 +16,7 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
-from grasprefine._mujoco import clear_warnings, mujoco, raised_warnings
+from grasprefine._mujoco import clear_warnings, mujoco, raised_warnings, rollout
 from grasprefine.geometry import quat_geodesic_angle
 from grasprefine.robots import get_robot
 from grasprefine.robots.base import APPROACH, CARRY
@@ -36,6 +36,8 @@ from grasprefine.sim.trial import (
 from grasprefine.types import TrialResult, WorldGrasp
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+ROLLOUT_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
+"""The state ``mujoco.rollout`` starts from and records (time, then qpos, …); the warm start is passed beside it."""
 TOUCH_CHECK_PERIOD = 4
 """Steps between two checks for gripper-object contact."""
 STILL_SPEED = 0.005
@@ -43,7 +45,7 @@ STILL_SPEED = 0.005
 STILL_STEPS = 10
 """Closing ends once the fingers have been still for this many steps (after ``PHASES.min_close``)."""
 
-_ROLE_OTHER, _ROLE_OBJECT, _ROLE_PAD_LEFT, _ROLE_PAD_RIGHT, _ROLE_GRIPPER = range(5)
+_ROLE_OTHER, _ROLE_OBJECT, _ROLE_PAD_LEFT, _ROLE_PAD_RIGHT = range(4)
 
 
 StepObserver = Callable[[mujoco.MjData], None]
@@ -77,12 +79,15 @@ class TrialRunner:
         self._base_mass = float(model.body_mass[ids.object_body])
         self._base_inertia = model.body_inertia[ids.object_body].copy()
         roles = np.full(model.ngeom + 1, _ROLE_OTHER, dtype=np.int8)
-        roles[ids.gripper_geoms] = _ROLE_GRIPPER
         roles[ids.object_geoms] = _ROLE_OBJECT
         roles[ids.pad_geoms[0]] = _ROLE_PAD_LEFT
         roles[ids.pad_geoms[1]] = _ROLE_PAD_RIGHT
         self._roles = roles
+        self._touch = ids.touch_sensor
         self._object_z = int(ids.object_qpos.start) + 2
+        self._rollout = rollout.Rollout(nthread=0)  # on the calling thread
+        self._rollout_start_size = mujoco.mj_stateSize(model, ROLLOUT_STATE)
+        self._rollout_object_z = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME) + self._object_z
         self._finger_v = [int(v) for v in ids.finger_qvel]
         self._driver = get_robot(config.robot).driver(config)
         self._dt = model.opt.timestep
@@ -182,7 +187,11 @@ class TrialRunner:
         mujoco.mj_step(self.model, self.data)
         if observer is not None:
             observer(self.data)
-        return touched or (k % TOUCH_CHECK_PERIOD == 0 and _touching(self.data, self._roles))
+        return touched or (k % TOUCH_CHECK_PERIOD == 0 and self._touching())
+
+    def _touching(self) -> bool:
+        """Whether any contact of the last step joins a robot geom and an object geom (the scene's touch sensor)."""
+        return bool(self.data.sensordata[self._touch] > 0)
 
     def _checkpoints(self, count: int, observer: StepObserver | None) -> Iterator[None]:
         """Step ``count`` times, pausing after steps 1, 1 + P, 1 + 2P, … (P = :data:`TOUCH_CHECK_PERIOD`), the
@@ -205,19 +214,53 @@ class TrialRunner:
         """Step ``count`` times; True if the gripper touched the object at a checked step (:meth:`_checkpoints`)."""
         touched = False
         for _ in self._checkpoints(count, observer):
-            touched = touched or _touching(self.data, self._roles)
+            touched = touched or self._touching()
         return touched
 
     def _follow(self, path: np.ndarray, observer: StepObserver | None) -> tuple[bool, float]:
-        """Step once per row of ``path``, the pose servos' targets; returns (touched, max object z)."""
+        """Step once per row of ``path``, the pose servos' targets; returns (touched at a checked step, max object
+        z over the steps). Without an observer the whole path is one ``mujoco.rollout`` call: the same steps
+        from the same state (its warm start included), the object's height and the touch sensor read from the
+        rollout's record instead of after each step in Python."""
         data = self.data
         ctrl, servos, object_z = data.ctrl, self.ids.pose_actuators, self._object_z
+        if observer is None and len(path):
+            controls = np.repeat(ctrl[None], len(path), axis=0)
+            controls[:, servos] = path
+            states, sensed = self._roll_out(controls)
+            checked = sensed[TOUCH_CHECK_PERIOD - 1 :: TOUCH_CHECK_PERIOD, self._touch]
+            return bool((checked > 0).any()), float(states[:, self._rollout_object_z].max())
         touched, max_z = False, -math.inf
         for k, targets in enumerate(path, start=1):
             ctrl[servos] = targets
             touched = self._step(k, touched, observer)
             max_z = max(max_z, data.qpos[object_z])
         return touched, max_z
+
+    def _roll_out(self, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Step once per row of ``controls`` (every actuator's) in one ``mujoco.rollout`` call on this data, from its
+        state and warm start, so the steps are those of ``mj_step`` one by one; the data ends after the last step,
+        its controls those of the last row. Returns the states after each step (:data:`ROLLOUT_STATE`) and the
+        sensor readings: (steps, state size) and (steps, sensors)."""
+        model, data, steps = self.model, self.data, len(controls)
+        start = np.empty((1, self._rollout_start_size))
+        mujoco.mj_getState(model, data, start[0], ROLLOUT_STATE)
+        states = np.empty((1, steps, self._rollout_start_size))
+        sensed = np.empty((1, steps, model.nsensordata))
+        self._rollout.rollout(
+            [model],
+            [data],
+            start,
+            controls[None],
+            control_spec=mujoco.mjtState.mjSTATE_CTRL.value,
+            skip_checks=True,
+            nstep=steps,
+            initial_warmstart=data.qacc_warmstart[None].copy(),
+            state=states,
+            sensordata=sensed,
+        )
+        data.ctrl[:] = controls[-1]
+        return states[0], sensed[0]
 
     def _descend(self, observer: StepObserver | None) -> bool:
         touched, _ = self._follow(self._descent, observer)
@@ -337,16 +380,6 @@ class TrialRunner:
         finite = bool(np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all())
         position, velocity = data.qpos[ids.object_qpos][:3], data.qvel[ids.object_qvel][:3]
         return simulation_error(finite, position, velocity, self._start_pos, self.config.trial)
-
-
-def _touching(data: mujoco.MjData, roles: np.ndarray) -> bool:
-    """Whether any contact joins a gripper geom and an object geom."""
-    if data.ncon == 0:
-        return False
-    pair_roles = roles[data.contact.geom[: data.ncon]]
-    has_object = (pair_roles == _ROLE_OBJECT).any(axis=1)
-    has_gripper = (pair_roles >= _ROLE_PAD_LEFT).any(axis=1)
-    return bool((has_object & has_gripper).any())
 
 
 def _pads_holding(data: mujoco.MjData, roles: np.ndarray) -> tuple[bool, bool]:

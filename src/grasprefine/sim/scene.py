@@ -23,6 +23,8 @@ SIDE_CAMERA = (0.6, 0.12, 0.25)
 """Position of the video camera, metres."""
 SIDE_TARGET = np.array([0.0, 0.0, 0.1])
 TABLE_RGBA = (0.45, 0.43, 0.4, 1.0)
+TOUCH_SENSOR = "robot_touches_object"
+"""The contact sensor counting the contacts between the robot (every body below its root) and the object."""
 
 _INTEGRATORS = {
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
@@ -47,7 +49,6 @@ class SceneIds:
         object_qpos: slice of the object's free joint in qpos (3 position + 4 quaternion).
         object_qvel: slice of the object's free joint in qvel (3 linear + 3 angular).
         object_geoms: ids of the object's collision geoms.
-        gripper_geoms: ids of every geom of the robot (gripper, and the arm's links with the UR5).
         pad_geoms: ids of the left and right pads.
         pose_qpos: qpos addresses of the joints that place the gripper: x, y, z, yaw (floating) or the UR5's six.
         pose_qvel: qvel addresses of the same joints.
@@ -57,13 +58,15 @@ class SceneIds:
         opening_actuator: the opening servo (the last actuator).
         overhead_camera: the overhead camera id.
         side_camera: the side-view camera id (videos).
+        touch_sensor: the address in ``sensordata`` of :data:`TOUCH_SENSOR`: after a step, the number of contacts
+            between the object and a geom of the robot, any body below its root (the floating gripper's palm, the
+            UR5's base); MuJoCo computes it with the step's contacts.
     """
 
     object_body: int
     object_qpos: slice
     object_qvel: slice
     object_geoms: np.ndarray
-    gripper_geoms: np.ndarray
     pad_geoms: tuple[int, int]
     pose_qpos: np.ndarray
     pose_qvel: np.ndarray
@@ -73,6 +76,7 @@ class SceneIds:
     opening_actuator: int
     overhead_camera: int
     side_camera: int
+    touch_sensor: int
 
 
 def build_model(obj: ObjectModel, config: SimConfig) -> tuple[mujoco.MjModel, SceneIds]:
@@ -87,6 +91,7 @@ def build_model(obj: ObjectModel, config: SimConfig) -> tuple[mujoco.MjModel, Sc
     _add_object(spec, obj, config)
     robot = get_robot(config.robot)
     robot.add_to_scene(spec, config)
+    _add_touch_sensor(spec)
     try:
         model = spec.compile()
     except ValueError as exc:
@@ -212,6 +217,23 @@ def _add_object(spec: mujoco.MjSpec, obj: ObjectModel, config: SimConfig) -> Non
             geom.priority = OBJECT_PRIORITY
 
 
+def _add_touch_sensor(spec: mujoco.MjSpec) -> None:
+    """:data:`TOUCH_SENSOR`: MuJoCo's contact sensor (``found``: the number of matching contacts) between the
+    subtree of the robot's root body, the world's child above the hand, and the object's body."""
+    root = spec.body("gripper")
+    while root.parent.name != spec.worldbody.name:
+        root = root.parent
+    spec.add_sensor(
+        name=TOUCH_SENSOR,
+        type=mujoco.mjtSensor.mjSENS_CONTACT,
+        objtype=mujoco.mjtObj.mjOBJ_XBODY,  # the body's subtree
+        objname=root.name,
+        reftype=mujoco.mjtObj.mjOBJ_BODY,
+        refname="object",
+        intprm=[1, 0, 1],  # data "found", no reduction, one slot
+    )
+
+
 def _resolve_ids(model: mujoco.MjModel, robot: Robot) -> SceneIds:
     def jid(name: str) -> int:
         return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
@@ -222,7 +244,6 @@ def _resolve_ids(model: mujoco.MjModel, robot: Robot) -> SceneIds:
     body = bid("object")
     free = jid("object_free")
     qadr, vadr = model.jnt_qposadr[free], model.jnt_dofadr[free]
-    robot_bodies = {bid(n) for n in ("gripper", "finger_left", "finger_right", *robot.bodies)}
     joints = [jid(name) for name in robot.pose_joints]
     geom_body = model.geom_bodyid
     fingers = [jid("finger_left"), jid("finger_right")]
@@ -231,7 +252,6 @@ def _resolve_ids(model: mujoco.MjModel, robot: Robot) -> SceneIds:
         object_qpos=slice(int(qadr), int(qadr) + 7),
         object_qvel=slice(int(vadr), int(vadr) + 6),
         object_geoms=np.flatnonzero(geom_body == body),
-        gripper_geoms=np.flatnonzero(np.isin(geom_body, list(robot_bodies))),
         pad_geoms=(
             mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "pad_left"),
             mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "pad_right"),
@@ -244,4 +264,5 @@ def _resolve_ids(model: mujoco.MjModel, robot: Robot) -> SceneIds:
         opening_actuator=len(joints),
         overhead_camera=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "overhead"),
         side_camera=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "side"),
+        touch_sensor=int(model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, TOUCH_SENSOR)]),
     )
