@@ -86,8 +86,9 @@ class TrialRunner:
         self._touch = ids.touch_sensor
         self._object_z = int(ids.object_qpos.start) + 2
         self._rollout = rollout.Rollout(nthread=0)  # on the calling thread
-        self._rollout_start_size = mujoco.mj_stateSize(model, ROLLOUT_STATE)
-        self._rollout_object_z = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME) + self._object_z
+        self._state_size = mujoco.mj_stateSize(model, ROLLOUT_STATE)
+        qpos_at = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME)  # where qpos starts in a state
+        self._state_object_z = qpos_at + self._object_z
         self._finger_v = [int(v) for v in ids.finger_qvel]
         self._driver = get_robot(config.robot).driver(config)
         self._dt = model.opt.timestep
@@ -218,47 +219,46 @@ class TrialRunner:
         return touched
 
     def _follow(self, path: np.ndarray, observer: StepObserver | None) -> tuple[bool, float]:
-        """Step once per row of ``path``, the pose servos' targets; returns (touched at a checked step, max object
-        z over the steps). Without an observer the whole path is one ``mujoco.rollout`` call: the same steps
-        from the same state (its warm start included), the object's height and the touch sensor read from the
-        rollout's record instead of after each step in Python."""
-        data = self.data
-        ctrl, servos, object_z = data.ctrl, self.ids.pose_actuators, self._object_z
-        if observer is None and len(path):
-            controls = np.repeat(ctrl[None], len(path), axis=0)
-            controls[:, servos] = path
-            states, sensed = self._roll_out(controls)
-            checked = sensed[TOUCH_CHECK_PERIOD - 1 :: TOUCH_CHECK_PERIOD, self._touch]
-            return bool((checked > 0).any()), float(states[:, self._rollout_object_z].max())
-        touched, max_z = False, -math.inf
-        for k, targets in enumerate(path, start=1):
-            ctrl[servos] = targets
-            touched = self._step(k, touched, observer)
-            max_z = max(max_z, data.qpos[object_z])
-        return touched, max_z
+        """Step once per row of ``path``, the pose servos' targets (:meth:`_run`); returns (touched at a checked
+        step, the highest object z after any step, metres)."""
+        controls = np.repeat(self.data.ctrl[None], len(path), axis=0)
+        controls[:, self.ids.pose_actuators] = path
+        states, sensed = self._run(controls, observer)
+        checked = sensed[TOUCH_CHECK_PERIOD - 1 :: TOUCH_CHECK_PERIOD, self._touch]
+        return bool((checked > 0).any()), float(states[:, self._state_object_z].max())
 
-    def _roll_out(self, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Step once per row of ``controls`` (every actuator's) in one ``mujoco.rollout`` call on this data, from its
-        state and warm start, so the steps are those of ``mj_step`` one by one; the data ends after the last step,
-        its controls those of the last row. Returns the states after each step (:data:`ROLLOUT_STATE`) and the
-        sensor readings: (steps, state size) and (steps, sensors)."""
+    def _run(self, controls: np.ndarray, observer: StepObserver | None) -> tuple[np.ndarray, np.ndarray]:
+        """Step once per row of ``controls`` (every actuator's); returns the state after each step
+        (:data:`ROLLOUT_STATE`) and the sensors' readings, (steps, state size) and (steps, sensors).
+
+        Without an observer the steps are one ``mujoco.rollout`` call on this data, from its state and warm start:
+        the very steps ``mj_step`` takes one by one, without Python between them. With one, each step is an
+        ``mj_step`` followed by ``observer``. The data ends after the last step, its controls the last row's."""
         model, data, steps = self.model, self.data, len(controls)
-        start = np.empty((1, self._rollout_start_size))
-        mujoco.mj_getState(model, data, start[0], ROLLOUT_STATE)
-        states = np.empty((1, steps, self._rollout_start_size))
+        states = np.empty((1, steps, self._state_size))
         sensed = np.empty((1, steps, model.nsensordata))
-        self._rollout.rollout(
-            [model],
-            [data],
-            start,
-            controls[None],
-            control_spec=mujoco.mjtState.mjSTATE_CTRL.value,
-            skip_checks=True,
-            nstep=steps,
-            initial_warmstart=data.qacc_warmstart[None].copy(),
-            state=states,
-            sensordata=sensed,
-        )
+        if observer is None:
+            start = np.empty((1, self._state_size))
+            mujoco.mj_getState(model, data, start[0], ROLLOUT_STATE)
+            self._rollout.rollout(
+                [model],
+                [data],
+                start,
+                controls[None],
+                control_spec=mujoco.mjtState.mjSTATE_CTRL.value,
+                skip_checks=True,
+                nstep=steps,
+                initial_warmstart=data.qacc_warmstart[None].copy(),
+                state=states,
+                sensordata=sensed,
+            )
+        else:
+            for row, state, sensors in zip(controls, states[0], sensed[0], strict=True):
+                data.ctrl[:] = row
+                mujoco.mj_step(model, data)
+                observer(data)
+                mujoco.mj_getState(model, data, state, ROLLOUT_STATE)
+                sensors[:] = data.sensordata
         data.ctrl[:] = controls[-1]
         return states[0], sensed[0]
 
