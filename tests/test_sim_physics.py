@@ -220,26 +220,50 @@ def test_dexnet_kit_mesh_settles_renders_and_can_be_grasped():
 @pytest.mark.parametrize("robot", ["floating", "ur5"])
 def test_trials_stepped_by_rollout_are_the_trials_stepped_one_by_one(robot):
     # Without an observer the waypoint paths (descent, lift, carry) run as one mujoco.rollout call each; with
-    # one, every step is an mj_step from Python. Same steps from the same state: the same trial, to the bit, for a
-    # grasp held through the carry and shake, one that turns in the hand, one that clips the bar's end and lifts
-    # nothing, and a miss that touches nothing.
-    sim = GraspSimulator("box:0.12x0.03x0.03", SimConfig(world="realistic", robot=robot))
-    grasps = [(0.0, 90.0), (0.05, 60.0), (0.08, 0.0), (0.15, 0.0)]
-    outcomes = set()
-    steps = []
-    for x, theta in grasps:
+    # one, every step is an mj_step from Python. Same steps from the same state: the same trial, to the bit, for
+    # a grasp held through the carry and shake, one that turns in the hand, one shaken out of it, one that clips
+    # the bar's end and lifts nothing, and a miss that touches nothing.
+    bar = GraspSimulator("box:0.12x0.03x0.03", SimConfig(world="realistic", robot=robot))
+    long_bar = GraspSimulator("box:0.16x0.03x0.03", SimConfig(world="realistic", robot=robot))
+    shaken_out = {"floating": (long_bar, 0.07, 50.0), "ur5": (long_bar, 0.08, 70.0)}[robot]
+    grasps = [(bar, 0.0, 90.0), (bar, 0.05, 60.0), shaken_out, (bar, 0.08, 0.0), (bar, 0.15, 0.0)]
+    seen, steps = set(), []
+    for sim, x, theta in grasps:
         world = sim.to_world(rect_at(sim, x, 0.0, theta, 0.06))
         for trial in range(2):
             stepped = sim.seeded_trial(world, seed=5, trial_index=trial, observer=lambda data: steps.append(1))
             assert sim.seeded_trial(world, seed=5, trial_index=trial) == stepped
-            outcomes.add((stepped.outcome, stepped.touched))
-    assert outcomes == {
-        (Outcome.LIFTED_STABLE, True),
-        (Outcome.LIFTED_ROTATED, True),
-        (Outcome.NO_LIFT, True),
-        (Outcome.NO_LIFT, False),
-    }
-    assert len(steps) > 8 * 500  # the observed trials did run step by step
+            seen.add((stepped.outcome, stepped.touched, stepped.lost_in))
+    assert {
+        (Outcome.LIFTED_STABLE, True, None),
+        (Outcome.LIFTED_ROTATED, True, None),
+        (Outcome.DROPPED, True, "shake"),
+        (Outcome.NO_LIFT, True, "lift"),
+        (Outcome.NO_LIFT, False, "lift"),
+    } <= seen
+    assert len(steps) > 10 * 500  # the observed trials did run step by step
+
+
+def test_a_rollout_keeps_the_applied_forces_and_the_warning_counts_on_the_data():
+    # mujoco.rollout starts from a reset data; the trial's rollouts must carry the data's applied forces and
+    # keep the warnings counted so far (an instability early in a trial is reported at its end).
+    from grasprefine._mujoco import mujoco
+
+    sim = GraspSimulator("box:0.04x0.04x0.04")
+    runner, data = sim._runner, sim._runner.data
+    lifted = data.qpos[runner.ids.object_qpos][2] + 0.0
+    data.xfrc_applied[runner.ids.object_body, 2] = 5.0  # upwards, ≈ 17 times the 30 g cube's weight
+    data.warning[mujoco.mjtWarning.mjWARN_INERTIA].number = 2
+    before = np.empty(mujoco.mj_stateSize(sim.model, mujoco.mjtState.mjSTATE_INTEGRATION))
+    mujoco.mj_getState(sim.model, data, before, mujoco.mjtState.mjSTATE_INTEGRATION)
+    controls = np.repeat(data.ctrl[None], 50, axis=0)
+    rolled, _ = runner._run(controls, None)
+    assert data.warning[mujoco.mjtWarning.mjWARN_INERTIA].number == 2
+    mujoco.mj_setState(sim.model, data, before, mujoco.mjtState.mjSTATE_INTEGRATION)
+    stepped, _ = runner._run(controls, lambda data: None)
+    np.testing.assert_array_equal(rolled, stepped)
+    assert rolled[-1, runner._state_object_z] > lifted + 0.005  # the force did lift the cube
+    assert (data.xfrc_applied[runner.ids.object_body] == [0, 0, 5.0, 0, 0, 0]).all()
 
 
 def test_forced_instability_is_a_simulation_error_logged_and_leaves_no_mujoco_log(tmp_path, monkeypatch, caplog):

@@ -16,7 +16,7 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
-from grasprefine._mujoco import clear_warnings, mujoco, raised_warnings, rollout
+from grasprefine._mujoco import STATE_RESETTING_WARNINGS, clear_warnings, mujoco, raised_warnings, rollout
 from grasprefine.geometry import quat_geodesic_angle
 from grasprefine.robots import get_robot
 from grasprefine.robots.base import APPROACH, CARRY
@@ -38,12 +38,17 @@ from grasprefine.types import TrialResult, WorldGrasp
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 ROLLOUT_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 """The state ``mujoco.rollout`` starts from and records (time, then qpos, …); the warm start is passed beside it."""
+ROLLOUT_INPUTS = mujoco.mjtState.mjSTATE_USER.value
+"""The inputs given to ``mujoco.rollout`` for every step: the controls, then the applied forces, equality
+activations, mocap poses and user data."""
 TOUCH_CHECK_PERIOD = 4
 """Steps between two checks for gripper-object contact."""
 STILL_SPEED = 0.005
 """The fingers are still when the opening changes slower than this, m/s."""
 STILL_STEPS = 10
 """Closing ends once the fingers have been still for this many steps (after ``PHASES.min_close``)."""
+
+_STATE_RESETTING = np.array([int(warning) for warning in STATE_RESETTING_WARNINGS])
 
 _ROLE_OTHER, _ROLE_OBJECT, _ROLE_PAD_LEFT, _ROLE_PAD_RIGHT = range(4)
 
@@ -87,6 +92,7 @@ class TrialRunner:
         self._object_z = int(ids.object_qpos.start) + 2
         self._rollout = rollout.Rollout(nthread=0)  # on the calling thread
         self._state_size = mujoco.mj_stateSize(model, ROLLOUT_STATE)
+        self._inputs_size = mujoco.mj_stateSize(model, ROLLOUT_INPUTS)
         qpos_at = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME)  # where qpos starts in a state
         self._state_object_z = qpos_at + self._object_z
         self._finger_v = [int(v) for v in ids.finger_qvel]
@@ -238,20 +244,29 @@ class TrialRunner:
         states = np.empty((1, steps, self._state_size))
         sensed = np.empty((1, steps, model.nsensordata))
         if observer is None:
+            # The rollout starts from a reset data: the inputs besides the controls (applied forces, …) ride along
+            # with them, and the warning counts it zeroes are added back (unless it reset for a bad state itself).
             start = np.empty((1, self._state_size))
             mujoco.mj_getState(model, data, start[0], ROLLOUT_STATE)
+            inputs = np.empty(self._inputs_size)
+            mujoco.mj_getState(model, data, inputs, ROLLOUT_INPUTS)
+            rows = np.repeat(inputs[None], steps, axis=0)
+            rows[:, : model.nu] = controls  # the controls lead the inputs
+            counts = data.warning.number.copy()
             self._rollout.rollout(
                 [model],
                 [data],
                 start,
-                controls[None],
-                control_spec=mujoco.mjtState.mjSTATE_CTRL.value,
+                rows[None],
+                control_spec=ROLLOUT_INPUTS,
                 skip_checks=True,
                 nstep=steps,
                 initial_warmstart=data.qacc_warmstart[None].copy(),
                 state=states,
                 sensordata=sensed,
             )
+            if not data.warning.number[_STATE_RESETTING].any():
+                data.warning.number[:] += counts
         else:
             for row, state, sensors in zip(controls, states[0], sensed[0], strict=True):
                 data.ctrl[:] = row
