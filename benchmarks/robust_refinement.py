@@ -10,14 +10,15 @@ candidate, one is drawn at random (seeded by the object's position in the list).
 ``OUT/starts-WORLD.json`` with its seed and the world's settings digest, and reused by a later run where both
 are the same.
 
-Refinements: each refiner refines each start once, in a fresh session (its own cache, one simulator thread)
-with the budget after its colon (samples, cache hits free), the objective's early stop and centre phase
-(``--centre-budget``). Its final grasp is then verified on the objective's fresh samples (50, p ≥ 0.9 by
-default; never used by a search). Samples are the start's estimate, the search's and the centre phase's; the
-wall time is the refinement's (search and centre), without the verification. Every row is appended to
-``OUT/rows.jsonl`` as it finishes, with the settings digest, the centre budget and (the learned refiner's and
-the cross-object DQN's) the digest of its model file, so an interrupted run resumes where it stopped and never
-mixes other settings in.
+Refinements: each refiner refines each start once, in a fresh session (its own cache and ``--threads``
+simulator threads, 1 by default; ``--workers`` refinements side by side; ``--workers 1 --threads 2`` times one
+refinement on two cores, as ``grasprefine refine`` runs it) with the budget after its colon (samples, cache
+hits free), the objective's early stop and centre phase (``--centre-budget``). Its final grasp is then verified
+on the objective's fresh samples (50, p ≥ 0.9 by default; never used by a search). Samples are the start's
+estimate, the search's and the centre phase's; the wall time is the refinement's (search and centre), without
+the verification. Every row is appended to ``OUT/rows.jsonl`` as it finishes, with the settings digest, the
+centre budget, the threads and (the learned refiner's and the cross-object DQN's) the digest of its model
+file, so an interrupted run resumes where it stopped and never mixes other settings in.
 
 Prints one Markdown row per refiner: refinements, searches that met the stop rule, verified robust successes
 (with the Wilson interval), the median samples to a verified success (a refinement that does not verify
@@ -57,6 +58,7 @@ class Settings:
     world: str
     centre_budget: int
     model: str | None
+    threads: int
 
     @property
     def sim_config(self) -> SimConfig:
@@ -108,7 +110,9 @@ def refine(job: tuple[str, tuple[float, float, float, float], str, int, Settings
     spec, rect, name, budget, settings = job
     sim = GraspSimulator(spec, settings.sim_config)
     objective = settings.objective()
-    session = RefinementSession(sim, GraspRect(*rect), objective=objective, seed=0, budget=budget, workers=1)
+    session = RefinementSession(
+        sim, GraspRect(*rect), objective=objective, seed=0, budget=budget, workers=settings.threads
+    )
     config = LearnedConfig(model_path=settings.model) if name == "learned" else None
     started = time.perf_counter()
     result = run_refiner(make_refiner(name, config), session, seed=0, verify=False)
@@ -171,11 +175,14 @@ def main() -> None:
     parser.add_argument("--refiners", type=_refiner_budget, nargs="+", default=[("learned", 300), ("cem", 1000)])
     parser.add_argument("--centre-budget", type=int, default=RobustConfig().centre_budget)
     parser.add_argument("--model", default=None, help="the learned refiner's model (default: the shipped one)")
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--workers", type=int, default=2, help="refinements run side by side (processes)")
+    parser.add_argument("--threads", type=int, default=1, help="simulator threads of each refinement")
     parser.add_argument("--out", type=Path, required=True, help="folder of starts-WORLD.json and rows.jsonl")
     args = parser.parse_args()
     objects = unseen_objects(args.urdfs, args.kit, args.kit_count)
-    settings = Settings(args.world, args.centre_budget, args.model)
+    if args.workers < 1 or args.threads < 1:
+        parser.error("--workers and --threads must be at least 1")
+    settings = Settings(args.world, args.centre_budget, args.model, args.threads)
     args.out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     context = multiprocessing.get_context("spawn")  # this process may hold a GL context: no fork
@@ -196,7 +203,7 @@ def main() -> None:
         collected = time.perf_counter() - started
         rows_path = args.out / "rows.jsonl"
         done = [json.loads(line) for line in rows_path.read_text().splitlines()] if rows_path.exists() else []
-        variant = {"settings_digest": digest, "centre_budget": args.centre_budget}
+        variant = {"settings_digest": digest, "centre_budget": args.centre_budget, "threads": args.threads}
         models = model_digests(args.model, args.world)
         done = [
             r
@@ -223,7 +230,8 @@ def main() -> None:
         f"{len(objects)} test objects in the {args.world} world (robust objective): "
         f"{sum(s['candidates'] > 0 for s in counts)} with candidates, {len(starts)} with a failed one "
         f"(collected in {collected:.0f} s); centre budget {args.centre_budget}; "
-        f"total {time.perf_counter() - started:.0f} s with {args.workers} processes"
+        f"total {time.perf_counter() - started:.0f} s with {args.workers} processes of {args.threads} simulator "
+        f"thread{'s' * (args.threads != 1)}"
     )
     print("\n".join(table(done, args.refiners)))
 
