@@ -10,6 +10,7 @@ import copy
 import dataclasses
 import math
 import os
+import queue
 from collections import deque
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -232,19 +233,26 @@ class GraspSimulator(Engine):
     def execute_batch(self, trials: Sequence[Trial], workers: int | None = None) -> list[TrialResult]:
         """Every trial, spread over ``workers`` threads (default: one per core, at most one per trial).
 
-        Each thread has its own copy of the model (trials change its friction) and its own data; MuJoCo
-        releases the GIL while stepping. Results are in the given order and identical to serial ones.
+        Each thread runs trial after trial as it comes free (a trial lost in the lift takes a fraction of a
+        held one's time), on one of ``workers`` runners, each with its own copy of the model (trials change its
+        friction) and its own data; MuJoCo releases the GIL while stepping. Results are in the given order and
+        identical to serial ones.
         """
         workers = max(1, min(workers or os.cpu_count() or 1, len(trials)))
         if workers == 1:
             return [self._runner.execute(grasp, perturbation) for grasp, perturbation in trials]
-        runners = self._runners(workers)
+        free: queue.SimpleQueue[TrialRunner] = queue.SimpleQueue()
+        for runner in self._runners(workers):
+            free.put(runner)
 
-        def run_shard(shard: int) -> list[TrialResult]:
-            return [runners[shard].execute(grasp, perturbation) for grasp, perturbation in trials[shard::workers]]
+        def run(trial: Trial) -> TrialResult:
+            runner = free.get()  # one is free: no more trials run at once than there are threads and runners
+            try:
+                return runner.execute(*trial)
+            finally:
+                free.put(runner)
 
-        shards = list(self._pool(workers).map(run_shard, range(workers)))
-        return [shards[i % workers][i // workers] for i in range(len(trials))]
+        return list(self._pool(workers).map(run, trials))
 
     def _runners(self, count: int) -> list[TrialRunner]:
         """The main trial runner and ``count - 1`` more, each on its own copy of the model."""
