@@ -17,8 +17,9 @@ hits free), the objective's early stop and centre phase (``--centre-budget``). I
 on the objective's fresh samples (50, p ≥ 0.9 by default; never used by a search). Samples are the start's
 estimate, the search's and the centre phase's; the wall time is the refinement's (search and centre), without
 the verification. Every row is appended to ``OUT/rows.jsonl`` as it finishes, with the settings digest, the
-centre budget, the threads and (the learned refiner's and the cross-object DQN's) the digest of its model
-file, so an interrupted run resumes where it stopped and never mixes other settings in.
+centre budget, the threads, the learned refiner's ``--learned-fallback`` and (the learned refiner's and the
+cross-object DQN's) the digest of its model file, so an interrupted run resumes where it stopped and never
+mixes other settings in.
 
 Prints one Markdown row per refiner: refinements, searches that met the stop rule, verified robust successes
 (with the Wilson interval), the median samples to a verified success (a refinement that does not verify
@@ -50,6 +51,9 @@ from grasprefine.sim import GraspSimulator, SimConfig
 from grasprefine.stats import wilson_interval
 from grasprefine.types import GraspRect
 
+VARIANT_DEFAULTS = {"threads": 1, "learned_fallback": None}
+"""What a row written before an option existed was made with."""
+
 
 @dataclasses.dataclass(frozen=True)
 class Settings:
@@ -59,6 +63,7 @@ class Settings:
     centre_budget: int
     model: str | None
     threads: int
+    learned_fallback: int | None
 
     @property
     def sim_config(self) -> SimConfig:
@@ -113,7 +118,11 @@ def refine(job: tuple[str, tuple[float, float, float, float], str, int, Settings
     session = RefinementSession(
         sim, GraspRect(*rect), objective=objective, seed=0, budget=budget, workers=settings.threads
     )
-    config = LearnedConfig(model_path=settings.model) if name == "learned" else None
+    config = (
+        LearnedConfig(model_path=settings.model, fallback_after=settings.learned_fallback)
+        if name == "learned"
+        else None
+    )
     started = time.perf_counter()
     result = run_refiner(make_refiner(name, config), session, seed=0, verify=False)
     wall = time.perf_counter() - started
@@ -175,6 +184,13 @@ def main() -> None:
     parser.add_argument("--refiners", type=_refiner_budget, nargs="+", default=[("learned", 300), ("cem", 1000)])
     parser.add_argument("--centre-budget", type=int, default=RobustConfig().centre_budget)
     parser.add_argument("--model", default=None, help="the learned refiner's model (default: the shipped one)")
+    parser.add_argument(
+        "--learned-fallback",
+        type=int,
+        default=None,
+        metavar="SAMPLES",
+        help="the learned refiner's fallback_after: CEM takes over after this many samples (default: none)",
+    )
     parser.add_argument("--workers", type=int, default=2, help="refinements run side by side (processes)")
     parser.add_argument("--threads", type=int, default=1, help="simulator threads of each refinement")
     parser.add_argument("--out", type=Path, required=True, help="folder of starts-WORLD.json and rows.jsonl")
@@ -182,7 +198,7 @@ def main() -> None:
     objects = unseen_objects(args.urdfs, args.kit, args.kit_count)
     if args.workers < 1 or args.threads < 1:
         parser.error("--workers and --threads must be at least 1")
-    settings = Settings(args.world, args.centre_budget, args.model, args.threads)
+    settings = Settings(args.world, args.centre_budget, args.model, args.threads, args.learned_fallback)
     args.out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     context = multiprocessing.get_context("spawn")  # this process may hold a GL context: no fork
@@ -203,12 +219,17 @@ def main() -> None:
         collected = time.perf_counter() - started
         rows_path = args.out / "rows.jsonl"
         done = [json.loads(line) for line in rows_path.read_text().splitlines()] if rows_path.exists() else []
-        variant = {"settings_digest": digest, "centre_budget": args.centre_budget, "threads": args.threads}
+        variant = {
+            "settings_digest": digest,
+            "centre_budget": args.centre_budget,
+            "threads": args.threads,
+            "learned_fallback": args.learned_fallback,
+        }
         models = model_digests(args.model, args.world)
         done = [
             r
             for r in done
-            if r["variant"] == variant
+            if VARIANT_DEFAULTS | r["variant"] == variant
             and (r["object"], tuple(r["start"])) in starts
             and r.get("model") == models.get(r["refiner"])
         ]

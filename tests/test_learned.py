@@ -197,6 +197,24 @@ def test_refiner_keeps_the_budget_is_deterministic_and_warns_under_other_physics
         refine(LearnedRefiner(dataclasses.replace(config, model_path=str(other))))
 
 
+def test_after_fallback_after_samples_the_rest_of_the_budget_is_cem_s(bar_sim):
+    # With fallback_after=1 the start's own trial already reaches it: the network picks nothing and the
+    # refinement is CEM's, grasp for grasp, from the same seed. With 4 the network's first three picks come
+    # first (as without a fallback), then CEM's grasps.
+    def refine(config=None, name="learned"):
+        session = RefinementSession(bar_sim, DEFAULT_START, PaperObjective(1, stop_score=1.01), seed=0, budget=20)
+        return run_refiner(make_refiner(name, config), session, seed=3, verify=False)
+
+    cem, network = refine(name="cem"), refine()
+    handed_over = refine(LearnedConfig(fallback_after=1))
+    assert handed_over.history == cem.history and handed_over.trials_used == 20
+    later = refine(LearnedConfig(fallback_after=4))
+    assert later.history[:4] == network.history[:4] and later.history[4:] != network.history[4:]
+    assert later.trials_used == network.trials_used == 20
+    with pytest.raises(ValueError, match="fallback_after"):
+        LearnedConfig(fallback_after=0)
+
+
 def test_refiner_scores_with_its_own_torch_threads_and_restores_the_setting(bar_sim, monkeypatch, two_torch_threads):
     refiner = LearnedRefiner(LearnedConfig(torch_threads=3))
     predict, threads_seen = refiner.model.net.predict, []

@@ -10,6 +10,10 @@ Feedback: what the simulator answered corrects the network on this object. Each 
 with ``y_i`` its fraction of successful trials, ``p_i`` the network's prediction for it and ``k`` a Gaussian
 kernel; the Gaussian is then refitted to the best proposals under the corrected score (the cross-entropy
 method run on the model instead of the simulator). The search stops by the session's stop rule.
+
+Where the network's picks do not pay (``fallback_after`` samples spent and the stop rule not met), the rest of
+the budget goes to the cross-entropy method on the simulator (:class:`~grasprefine.agents.baselines.CEMRefiner`,
+from ``s_init``, the grasps simulated so far free from the session's cache).
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from grasprefine.agents.base import EpisodeLog, require_counts
+from grasprefine.agents.baselines import CEMConfig, CEMRefiner
 from grasprefine.agents.configured import ConfiguredRefiner
 from grasprefine.agents.threads import torch_threads
 from grasprefine.refinement import STEP, GraspLattice, RefinementSession
@@ -60,6 +65,8 @@ class LearnedConfig:
         min_separation: proposals closer than this (in kernel units) to a simulated grasp are not simulated.
         score_weight: weight of the predicted mean score in the ranking, beside the success probability.
         early_stop: stop once a grasp meets the stop rule.
+        fallback_after: samples (simulated trials) after which, the stop rule not met, the search hands the rest
+            of the budget to CEM on the simulator (None: the network's picks to the end).
         torch_threads: PyTorch CPU threads while the network scores proposals (1: with one worker per core,
             more threads per process contend for the cores and slow every worker; see docs/benchmarks.md).
     """
@@ -76,10 +83,15 @@ class LearnedConfig:
     min_separation: float = 0.5
     score_weight: float = 0.1
     early_stop: bool = True
+    fallback_after: int | None = None
     torch_threads: int = 1
 
     def __post_init__(self) -> None:
         require_counts(self, "proposals", "per_iteration", "torch_threads")
+        if self.fallback_after is not None and self.fallback_after < 1:
+            raise ValueError(
+                f"learned fallback_after must be a positive sample count or None, got {self.fallback_after}"
+            )
 
 
 class LearnedRefiner(ConfiguredRefiner[LearnedConfig]):
@@ -125,12 +137,16 @@ class LearnedRefiner(ConfiguredRefiner[LearnedConfig]):
         return self._models[path]
 
     def search(self, session: RefinementSession, rng: np.random.Generator, log: EpisodeLog) -> None:
-        """Propose, simulate the best, correct, repeat until solved or the budget is spent (see :class:`Refiner`)."""
+        """Propose, simulate the best, correct, repeat until solved or the budget is spent, or until
+        ``fallback_after`` samples and then CEM (see :class:`Refiner`)."""
         with torch_threads(self.config.torch_threads):
-            self._search(session, rng)
+            handed_over = self._search(session, rng)
+        if handed_over:
+            CEMRefiner(CEMConfig(early_stop=self.config.early_stop)).search(session, rng, log)
 
-    def _search(self, session: RefinementSession, rng: np.random.Generator) -> None:
-        """The search of :meth:`search`, under its thread setting."""
+    def _search(self, session: RefinementSession, rng: np.random.Generator) -> bool:
+        """The network's search of :meth:`search`, under its thread setting; True where it stopped to hand the
+        rest of the budget over (``fallback_after``), False where it met the stop rule."""
         from grasprefine.learning.crop import grasp_crops, opening_m
 
         config, sim = self.config, session.simulator
@@ -149,6 +165,8 @@ class LearnedRefiner(ConfiguredRefiner[LearnedConfig]):
         )
         residuals = np.array([_success_rate(result) for result in earlier]) - predicted
         while not (config.early_stop and session.solved):
+            if config.fallback_after is not None and session.trials_used >= config.fallback_after:
+                return True
             rects = self._propose(lattice, start, mean, std, rng)
             vectors = np.array([r.as_tuple() for r in rects])
             crops = grasp_crops(depth, rects, sim.camera, model.net.crop)
@@ -166,6 +184,7 @@ class LearnedRefiner(ConfiguredRefiner[LearnedConfig]):
                 simulated = np.vstack([simulated, vectors[i]])
                 residuals = np.append(residuals, _success_rate(evaluation.result) - probability[i])
             mean, std = self._refit(vectors, ranking, mean, std)
+        return False
 
     def _propose(
         self, lattice: GraspLattice, start: np.ndarray, mean: np.ndarray, std: np.ndarray, rng: np.random.Generator
