@@ -244,9 +244,10 @@ def test_trials_stepped_by_rollout_are_the_trials_stepped_one_by_one(robot):
     assert len(steps) > 10 * 500  # the observed trials did run step by step
 
 
-def test_a_rollout_keeps_the_applied_forces_and_the_warning_counts_on_the_data():
-    # mujoco.rollout starts from a reset data; the trial's rollouts must carry the data's applied forces and
-    # keep the warnings counted so far (an instability early in a trial is reported at its end).
+def test_a_rollout_steps_as_mj_step_does_with_the_data_s_forces_warnings_and_instabilities():
+    # mujoco.rollout zeroes the warning counts, resets the inputs it is not given and stops at the first warning:
+    # the trial's rollouts must carry the data's applied forces, keep the warnings counted so far (an instability
+    # early in a trial is reported at its end), and step on past a warning as mj_step does.
     from grasprefine._mujoco import mujoco
 
     sim = GraspSimulator("box:0.04x0.04x0.04")
@@ -254,16 +255,27 @@ def test_a_rollout_keeps_the_applied_forces_and_the_warning_counts_on_the_data()
     lifted = data.qpos[runner.ids.object_qpos][2] + 0.0
     data.xfrc_applied[runner.ids.object_body, 2] = 5.0  # upwards, ≈ 17 times the 30 g cube's weight
     data.warning[mujoco.mjtWarning.mjWARN_INERTIA].number = 2
-    before = np.empty(mujoco.mj_stateSize(sim.model, mujoco.mjtState.mjSTATE_INTEGRATION))
-    mujoco.mj_getState(sim.model, data, before, mujoco.mjtState.mjSTATE_INTEGRATION)
-    controls = np.repeat(data.ctrl[None], 50, axis=0)
-    rolled, _ = runner._run(controls, None)
-    assert data.warning[mujoco.mjtWarning.mjWARN_INERTIA].number == 2
-    mujoco.mj_setState(sim.model, data, before, mujoco.mjtState.mjSTATE_INTEGRATION)
-    stepped, _ = runner._run(controls, lambda data: None)
-    np.testing.assert_array_equal(rolled, stepped)
-    assert rolled[-1, runner._state_object_z] > lifted + 0.005  # the force did lift the cube
-    assert (data.xfrc_applied[runner.ids.object_body] == [0, 0, 5.0, 0, 0, 0]).all()
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    before = np.empty(mujoco.mj_stateSize(sim.model, spec))
+    mujoco.mj_getState(sim.model, data, before, spec)
+    steady = np.repeat(data.ctrl[None], 50, axis=0)
+    broken = steady.copy()
+    broken[20, 0] = np.nan  # a bad control at step 21: MuJoCo warns, zeroes the controls and steps on
+    for controls in (steady, broken):
+        mujoco.mj_setState(sim.model, data, before, spec)
+        rolled, rolled_sensors = runner._run(controls, None)
+        warnings = data.warning.number.copy()
+        mujoco.mj_setState(sim.model, data, before, spec)
+        data.warning[mujoco.mjtWarning.mjWARN_BADCTRL].number = 0
+        stepped, stepped_sensors = runner._run(controls, lambda data: None)
+        np.testing.assert_array_equal(rolled, stepped)
+        np.testing.assert_array_equal(rolled_sensors, stepped_sensors)
+        np.testing.assert_array_equal(warnings, data.warning.number)
+        assert warnings[mujoco.mjtWarning.mjWARN_INERTIA] == 2
+        assert (warnings[mujoco.mjtWarning.mjWARN_BADCTRL] > 0) == (controls is broken)
+        assert rolled[-1, runner._state_object_z] > lifted + 0.005  # the force did lift the cube
+        assert (data.xfrc_applied[runner.ids.object_body] == [0, 0, 5.0, 0, 0, 0]).all()
+    assert len(np.unique(rolled[:, 0])) == 50  # past the warning, time went on: every step was stepped
 
 
 def test_forced_instability_is_a_simulation_error_logged_and_leaves_no_mujoco_log(tmp_path, monkeypatch, caplog):

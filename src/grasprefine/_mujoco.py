@@ -31,12 +31,6 @@ INSTABILITY_WARNINGS = (
 """MuJoCo's per-step warnings that make a simulation untrustworthy: a (near) singular inertia matrix, a full
 contact or constraint buffer, and NaN, infinite or huge positions, velocities, accelerations or controls
 (after the last three MuJoCo resets the state)."""
-STATE_RESETTING_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADQACC,
-)
-"""The warnings on which MuJoCo resets ``mjData`` (its warning counts with it) before counting them."""
 
 
 def _log_warning(message: str) -> None:
@@ -65,12 +59,4 @@ def raised_warnings(data: mujoco.MjData) -> list[str]:
     return [w.name for w in INSTABILITY_WARNINGS if data.warning[w].number > 0]
 
 
-__all__ = [
-    "INSTABILITY_WARNINGS",
-    "STATE_RESETTING_WARNINGS",
-    "clear_warnings",
-    "mujoco",
-    "raised_warnings",
-    "rollout",
-    "route_warnings",
-]
+__all__ = ["INSTABILITY_WARNINGS", "clear_warnings", "mujoco", "raised_warnings", "rollout", "route_warnings"]

@@ -65,8 +65,10 @@ class LearnedConfig:
         min_separation: proposals closer than this (in kernel units) to a simulated grasp are not simulated.
         score_weight: weight of the predicted mean score in the ranking, beside the success probability.
         early_stop: stop once a grasp meets the stop rule.
-        fallback_after: samples (simulated trials) after which, the stop rule not met, the search hands the rest
-            of the budget to CEM on the simulator (None: the network's picks to the end).
+        fallback_after: the stop rule not met, the first iteration that begins with at least this many samples
+            (simulated trials) spent hands the rest of the budget to CEM on the simulator, with CEM's default
+            settings from ``s_init`` (an evaluation under ``robust`` spends many samples, so the hand-over comes
+            at or past this count); None: the network's picks to the end.
         torch_threads: PyTorch CPU threads while the network scores proposals (1: with one worker per core,
             more threads per process contend for the cores and slow every worker; see docs/benchmarks.md).
     """

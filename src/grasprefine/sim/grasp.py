@@ -16,7 +16,7 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
-from grasprefine._mujoco import STATE_RESETTING_WARNINGS, clear_warnings, mujoco, raised_warnings, rollout
+from grasprefine._mujoco import clear_warnings, mujoco, raised_warnings, rollout
 from grasprefine.geometry import quat_geodesic_angle
 from grasprefine.robots import get_robot
 from grasprefine.robots.base import APPROACH, CARRY
@@ -47,8 +47,6 @@ STILL_SPEED = 0.005
 """The fingers are still when the opening changes slower than this, m/s."""
 STILL_STEPS = 10
 """Closing ends once the fingers have been still for this many steps (after ``PHASES.min_close``)."""
-
-_STATE_RESETTING = np.array([int(warning) for warning in STATE_RESETTING_WARNINGS])
 
 _ROLE_OTHER, _ROLE_OBJECT, _ROLE_PAD_LEFT, _ROLE_PAD_RIGHT = range(4)
 
@@ -93,6 +91,7 @@ class TrialRunner:
         self._rollout = rollout.Rollout(nthread=0)  # on the calling thread
         self._state_size = mujoco.mj_stateSize(model, ROLLOUT_STATE)
         self._inputs_size = mujoco.mj_stateSize(model, ROLLOUT_INPUTS)
+        self._full_state_size = mujoco.mj_stateSize(model, STATE_SPEC)
         qpos_at = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME)  # where qpos starts in a state
         self._state_object_z = qpos_at + self._object_z
         self._finger_v = [int(v) for v in ids.finger_qvel]
@@ -237,22 +236,26 @@ class TrialRunner:
         """Step once per row of ``controls`` (every actuator's); returns the state after each step
         (:data:`ROLLOUT_STATE`) and the sensors' readings, (steps, state size) and (steps, sensors).
 
-        Without an observer the steps are one ``mujoco.rollout`` call on this data, from its state and warm start:
-        the very steps ``mj_step`` takes one by one, without Python between them. With one, each step is an
-        ``mj_step`` followed by ``observer``. The data ends after the last step, its controls the last row's."""
+        Without an observer the steps are one ``mujoco.rollout`` call on this data: the very steps ``mj_step``
+        takes one by one, without Python (or its lock) between them. The rollout sets the state and the warm
+        start it is given, zeroes the warning counts, resets every input it is not given, and stops at the first
+        warning; so it is given the other inputs (applied forces, …) beside the controls, the counts are put back
+        after it, and a path on which MuJoCo warned is stepped again from its start one step at a time, as it is
+        with an observer (each step an ``mj_step``, then ``observer``). The data ends after the last step, its
+        controls the last row's."""
         model, data, steps = self.model, self.data, len(controls)
-        states = np.empty((1, steps, self._state_size))
-        sensed = np.empty((1, steps, model.nsensordata))
+        states = np.empty((steps, self._state_size))
+        sensed = np.empty((steps, model.nsensordata))
         if observer is None:
-            # The rollout starts from a reset data: the inputs besides the controls (applied forces, …) ride along
-            # with them, and the warning counts it zeroes are added back (unless it reset for a bad state itself).
+            before = np.empty(self._full_state_size)
+            mujoco.mj_getState(model, data, before, STATE_SPEC)
+            counts = data.warning.number.copy()
             start = np.empty((1, self._state_size))
             mujoco.mj_getState(model, data, start[0], ROLLOUT_STATE)
             inputs = np.empty(self._inputs_size)
             mujoco.mj_getState(model, data, inputs, ROLLOUT_INPUTS)
             rows = np.repeat(inputs[None], steps, axis=0)
             rows[:, : model.nu] = controls  # the controls lead the inputs
-            counts = data.warning.number.copy()
             self._rollout.rollout(
                 [model],
                 [data],
@@ -262,20 +265,23 @@ class TrialRunner:
                 skip_checks=True,
                 nstep=steps,
                 initial_warmstart=data.qacc_warmstart[None].copy(),
-                state=states,
-                sensordata=sensed,
+                state=states[None],
+                sensordata=sensed[None],
             )
-            if not data.warning.number[_STATE_RESETTING].any():
-                data.warning.number[:] += counts
-        else:
-            for row, state, sensors in zip(controls, states[0], sensed[0], strict=True):
-                data.ctrl[:] = row
-                mujoco.mj_step(model, data)
+            warned = data.warning.number.any()
+            data.warning.number[:] = counts
+            if not warned:
+                data.ctrl[:] = controls[-1]
+                return states, sensed
+            mujoco.mj_setState(model, data, before, STATE_SPEC)  # back to the path's start, warm start and all
+        for row, state, sensors in zip(controls, states, sensed, strict=True):
+            data.ctrl[:] = row
+            mujoco.mj_step(model, data)
+            if observer is not None:
                 observer(data)
-                mujoco.mj_getState(model, data, state, ROLLOUT_STATE)
-                sensors[:] = data.sensordata
-        data.ctrl[:] = controls[-1]
-        return states[0], sensed[0]
+            mujoco.mj_getState(model, data, state, ROLLOUT_STATE)
+            sensors[:] = data.sensordata
+        return states, sensed
 
     def _descend(self, observer: StepObserver | None) -> bool:
         touched, _ = self._follow(self._descent, observer)
