@@ -55,6 +55,11 @@ VARIANT_DEFAULTS = {"threads": 1, "learned_fallback": None}
 """What a row written before an option existed was made with."""
 
 
+def variant_of(refiner: str, variant: dict) -> dict:
+    """What of a run's settings a refiner's rows depend on: all but the learned refiner's own option for others."""
+    return variant if refiner == "learned" else {k: v for k, v in variant.items() if k != "learned_fallback"}
+
+
 @dataclasses.dataclass(frozen=True)
 class Settings:
     """What every process needs to rebuild the world and the objective."""
@@ -229,7 +234,7 @@ def main() -> None:
         done = [
             r
             for r in done
-            if VARIANT_DEFAULTS | r["variant"] == variant
+            if variant_of(r["refiner"], VARIANT_DEFAULTS | r["variant"]) == variant_of(r["refiner"], variant)
             and (r["object"], tuple(r["start"])) in starts
             and r.get("model") == models.get(r["refiner"])
         ]
@@ -242,7 +247,7 @@ def main() -> None:
         ]
         with rows_path.open("a") as out:
             for row in pool.map(refine, jobs):
-                row["variant"] = variant
+                row["variant"] = variant_of(row["refiner"], variant)
                 row["model"] = models.get(row["refiner"])
                 out.write(json.dumps(row) + "\n")
                 out.flush()
