@@ -203,6 +203,8 @@ def main() -> None:
     objects = unseen_objects(args.urdfs, args.kit, args.kit_count)
     if args.workers < 1 or args.threads < 1:
         parser.error("--workers and --threads must be at least 1")
+    if args.learned_fallback is not None and args.learned_fallback < 1:
+        parser.error(f"--learned-fallback {args.learned_fallback}: must be a positive sample count")
     settings = Settings(args.world, args.centre_budget, args.model, args.threads, args.learned_fallback)
     args.out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
