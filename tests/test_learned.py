@@ -17,7 +17,14 @@ from grasprefine.envs import DEFAULT_OBJECT, DEFAULT_START, EnvConfig, GraspRefi
 from grasprefine.learning.config import TrainConfig
 from grasprefine.learning.crop import grasp_crop
 from grasprefine.learning.dataset import DatasetConfig, build_dataset, load_split
-from grasprefine.learning.model import ModelError, default_model_path, load_model, save_model, shipped_model_path
+from grasprefine.learning.model import (
+    ModelError,
+    default_model_path,
+    load_model,
+    loaded_once,
+    save_model,
+    shipped_model_path,
+)
 from grasprefine.learning.training import auc, calibration, flip, train, write_training
 from grasprefine.objectives import PaperObjective, RobustObjective
 from grasprefine.objectives.robust import RobustConfig
@@ -135,6 +142,26 @@ def test_model_errors_are_one_clear_line(tmp_path):
     torch.save({"format": "something else"}, tmp_path / "other.pt")
     with pytest.raises(ModelError, match="is not a grasprefine-gqnet/1 model"):
         load_model(tmp_path / "other.pt")
+
+
+def test_a_model_file_is_read_once_per_process_and_again_when_it_changes(tmp_path):
+    reads = []
+
+    def read(path):
+        reads.append(path)
+        return path.read_text()
+
+    cached = loaded_once(read)
+    model = tmp_path / "model.pt"
+    model.write_text("first")
+    assert cached(model) == "first" and cached(tmp_path / "." / "model.pt") == "first" and len(reads) == 1
+    model.write_text("second, longer")
+    assert cached(model) == "second, longer" and len(reads) == 2
+    with pytest.raises(FileNotFoundError):
+        cached(tmp_path / "missing.pt")
+    shipped = shipped_model_path("realistic", "robust")
+    assert LearnedRefiner().model_for("realistic", "robust") is LearnedRefiner().model_for("realistic", "robust")
+    assert LearnedRefiner().model_for("realistic", "robust").net is not load_model(shipped).net
 
 
 def test_auc_and_flips():

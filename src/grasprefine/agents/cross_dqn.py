@@ -77,18 +77,14 @@ class CrossDQNRefiner(ConfiguredRefiner[CrossDQNConfig]):
     name: ClassVar[str] = "cross-dqn"
     config_type = CrossDQNConfig
 
-    def __init__(self, config: CrossDQNConfig | None = None) -> None:
-        super().__init__(config)
-        self._models: dict[Path, SavedQModel] = {}
-
     def model_for(self, world: str) -> SavedQModel:
         """The configured model, else the one shipped for ``world``, else :data:`FALLBACK_WORLD`'s with an
-        :class:`ObjectiveMismatchWarning` (each file loaded once).
+        :class:`ObjectiveMismatchWarning` (each file read once per process).
 
         Raises:
             ModelError: the file cannot be read, or no model ships at all.
         """
-        from grasprefine.agents.q_model import load_q_model, shipped_q_model_path
+        from grasprefine.agents.q_model import shared_q_model, shipped_q_model_path
         from grasprefine.learning.model import ModelError
 
         path = Path(self.config.model_path) if self.config.model_path else shipped_q_model_path(world)
@@ -102,9 +98,7 @@ class CrossDQNRefiner(ConfiguredRefiner[CrossDQNConfig]):
             path = shipped_q_model_path(FALLBACK_WORLD)
         if path is None:
             raise ModelError(f"no cross-object DQN file in the package; train one with `{TRAIN_COMMAND}`")
-        if path not in self._models:
-            self._models[path] = load_q_model(path)
-        return self._models[path]
+        return shared_q_model(path)
 
     def search(self, session: RefinementSession, rng: np.random.Generator, log: EpisodeLog) -> None:
         """Algorithm 1 on ``session``'s object from the pretrained Q-network (see :class:`Refiner`)."""

@@ -47,7 +47,7 @@ from grasprefine.agents.threads import torch_threads
 from grasprefine.datasets import sha256
 from grasprefine.envs import GraspRefineEnv
 from grasprefine.evaluation import evaluate_object
-from grasprefine.learning.model import GraspQualityNet, load_model
+from grasprefine.learning.model import load_model, shared_model
 from grasprefine.objectives import STOP_SCORE, TRIALS, Objective, PaperObjective, make_objective
 from grasprefine.objectives.robust import RobustConfig
 from grasprefine.objects import object_seed
@@ -265,9 +265,6 @@ def _pool(workers: int):
     return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
 
 
-_QUALITY_NETS: dict[str, GraspQualityNet] = {}
-
-
 def _play(job: EpisodeJob) -> EpisodeRecord:
     """Run one job's episodes (in a worker process, or in this one with one worker; see :class:`EpisodeJob`)."""
     with torch_threads(1):
@@ -276,9 +273,7 @@ def _play(job: EpisodeJob) -> EpisodeRecord:
 
 def _play_episodes(job: EpisodeJob) -> EpisodeRecord:
     """:func:`_play` under its thread setting."""
-    if job.quality_model not in _QUALITY_NETS:
-        _QUALITY_NETS[job.quality_model] = load_model(Path(job.quality_model)).net
-    quality_net = _QUALITY_NETS[job.quality_model]
+    quality_net = shared_model(Path(job.quality_model)).net
     config = job.config
     evaluation, sim, _ = evaluate_object(job.object, config.trials, sim_config=job.sim_config, workers=1)
     if sim is None or not evaluation.candidates:

@@ -102,10 +102,6 @@ class LearnedRefiner(ConfiguredRefiner[LearnedConfig]):
     name: ClassVar[str] = "learned"
     config_type = LearnedConfig
 
-    def __init__(self, config: LearnedConfig | None = None) -> None:
-        super().__init__(config)
-        self._models: dict[Path, SavedModel] = {}
-
     @property
     def model(self) -> SavedModel:
         """The configured model, or the one shipped for the paper world (loaded on first use)."""
@@ -113,9 +109,10 @@ class LearnedRefiner(ConfiguredRefiner[LearnedConfig]):
 
     def model_for(self, world: str, objective: str) -> SavedModel:
         """The model for a session in ``world`` under ``objective``: the configured file (warning if it learned
-        another objective), else the shipped one for them, else the paper world's, saying so; each loaded once.
+        another objective), else the shipped one for them, else the paper world's, saying so; each file read once
+        per process.
         Both warnings are :class:`ObjectiveMismatchWarning`."""
-        from grasprefine.learning.model import default_model_path, shipped_model_path
+        from grasprefine.learning.model import default_model_path, shared_model, shipped_model_path
 
         path = None if self.config.model_path is None else Path(self.config.model_path)
         path = path or shipped_model_path(world, objective)
@@ -126,17 +123,10 @@ class LearnedRefiner(ConfiguredRefiner[LearnedConfig]):
                 ObjectiveMismatchWarning,
                 stacklevel=3,
             )
-            return self._loaded(default_model_path())
-        model = self._loaded(path)
+            return shared_model(default_model_path())
+        model = shared_model(path)
         check_objective(model.objective, objective)
         return model
-
-    def _loaded(self, path: Path) -> SavedModel:
-        from grasprefine.learning.model import load_model
-
-        if path not in self._models:
-            self._models[path] = load_model(path)
-        return self._models[path]
 
     def search(self, session: RefinementSession, rng: np.random.Generator, log: EpisodeLog) -> None:
         """Propose, simulate the best, correct, repeat until solved or the budget is spent, or until

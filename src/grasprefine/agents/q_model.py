@@ -35,6 +35,7 @@ from grasprefine.learning.model import (
     GraspQualityNet,
     ModelError,
     TrainedInWorld,
+    loaded_once,
     net_from_record,
     net_record,
     packaged_model,
@@ -143,6 +144,10 @@ def load_q_model(path: Path) -> SavedQModel:
     q_network = QNetwork(tuple(data["hidden"]), state_dim=feature_size(quality_net))
     q_network.load_state_dict(data["q_state_dict"])
     return SavedQModel(quality_net, q_network, data["settings_digest"], data["sim_config"], data["training"])
+
+
+shared_q_model = loaded_once(load_q_model)
+""":func:`load_q_model` of a file, read once per process (:func:`~grasprefine.learning.model.loaded_once`)."""
 
 
 def shipped_q_model_path(world: str, *, present: bool = True) -> Path | None:

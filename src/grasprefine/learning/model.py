@@ -10,10 +10,12 @@ was trained under, so it can warn when used under other physics.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib.resources
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import torch
@@ -178,6 +180,32 @@ def load_model(path: Path | None = None) -> SavedModel:
     if not isinstance(data, dict) or data.get("format") != MODEL_FORMAT:
         raise ModelError(f"{path} is not a {MODEL_FORMAT} model")
     return SavedModel(net_from_record(data), data["settings_digest"], data["sim_config"], data["training"])
+
+
+M = TypeVar("M")
+
+
+def loaded_once(load: Callable[[Path], M]) -> Callable[[Path], M]:
+    """``load`` with its models kept for the process, by file: each file is read once however many refiners and
+    objects use it, and again when it changes (its size or modification time). Callers must not change what they
+    get (adapt a copy)."""
+
+    @functools.cache
+    def version(path: Path, size: int, modified_ns: int) -> M:
+        return load(path)
+
+    def cached(path: Path) -> M:
+        try:
+            stat = Path(path).stat()
+        except OSError:
+            return load(path)  # the loader names the missing file
+        return version(Path(path).resolve(), stat.st_size, stat.st_mtime_ns)
+
+    return cached
+
+
+shared_model = loaded_once(load_model)
+""":func:`load_model` of a file, read once per process (:func:`loaded_once`)."""
 
 
 def default_model_path() -> Path:

@@ -536,7 +536,7 @@ def network_model(config: PlanConfig, world: str) -> SavedModel:
         PlanError: none is given and none ships for ``world``.
     """
     from grasprefine.agents.learned import check_objective
-    from grasprefine.learning.model import load_model, shipped_model_path
+    from grasprefine.learning.model import shared_model, shipped_model_path
 
     path = config.model_path or shipped_model_path(world, "robust")
     if path is None:
@@ -545,7 +545,7 @@ def network_model(config: PlanConfig, world: str) -> SavedModel:
             f"give one (plan --model FILE; train it: python benchmarks/train_default.py --world {world} --objective "
             "robust --data DIR --out DIR), or use the reconstruct method",
         )
-    model = load_model(path)
+    model = shared_model(path)
     check_objective(model.objective, "robust")
     return model
 
