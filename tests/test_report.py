@@ -15,6 +15,7 @@ from grasprefine.cli import app
 from grasprefine.evaluation import ObjectClass
 from grasprefine.pipeline import RunConfig
 from grasprefine.report import RunSummary, write_report
+from grasprefine.report.summary import Table
 from grasprefine.stats import wilson_interval
 from grasprefine.store import (
     CandidateRow,
@@ -97,6 +98,14 @@ def _add(folder, rows) -> None:
     store = ResultStore(folder / "results.sqlite")
     store.put(rows)
     store.close()
+
+
+def test_a_table_of_records_keeps_each_header_beside_its_value_and_refuses_ragged_rows():
+    table = Table.of([{"refiner": "cem", "rescued": "2/4"}, {"refiner": "learned", "rescued": "3/4"}])
+    assert table.headers == ["refiner", "rescued"] and table.rows == [["cem", "2/4"], ["learned", "3/4"]]
+    assert Table.of([]) == Table([], [])
+    with pytest.raises(ValueError, match=r"a row's columns \['refiner'\] differ from the table's"):
+        Table.of([{"refiner": "cem", "rescued": "2/4"}, {"refiner": "learned"}])
 
 
 def test_unchecked_sections_name_the_command_that_fills_them(run_folder):

@@ -40,6 +40,20 @@ class Table:
     headers: list[str]
     rows: list[list[Any]]
 
+    @staticmethod
+    def of(records: Sequence[dict[str, Any]]) -> Table:
+        """The table of ``records``, one ``{header: value}`` per row, every column's header beside its value; the
+        headers are the first record's keys, in order (no records: an empty table, which the report leaves out).
+
+        Raises:
+            ValueError: a record's headers differ from the first's.
+        """
+        headers = list(records[0]) if records else []
+        for record in records:
+            if list(record) != headers:
+                raise ValueError(f"a row's columns {list(record)} differ from the table's {headers}")
+        return Table(headers, [list(record.values()) for record in records])
+
     def markdown(self) -> str:
         """GitHub-flavoured Markdown."""
         lines = ["| " + " | ".join(self.headers) + " |", "|" + "---|" * len(self.headers)]
@@ -196,78 +210,70 @@ class RunSummary:
         cost, how robust its refined grasps are and how they transfer; an unchecked column says so."""
         engines = sorted({r.engine for r in self.transfer})
         every_failed = self.config.refine == RefineMode.FAILED
-        rows = []
+        unit = self.config.make_objective().budget_unit
+        records = []
         for refiner in self.refiners:
             mine, errored = self.of(refiner), self.errors_of(refiner)
             hard = [r for r in mine if self.class_of(r.object) is ObjectClass.UNGRASPABLE_GEOMETRY]
             hard_errors = [e for e in errored if self.class_of(e.object) is ObjectClass.UNGRASPABLE_GEOMETRY]
-            rescued = rate(sum(r.verified_success for r in hard), len(hard) + len(hard_errors))
-            row: list[Any] = [refiner, rescued if hard or hard_errors else "– (none ungraspable by geometry)"]
+            record: dict[str, Any] = {
+                "refiner": refiner,
+                "rescued: verified success / ungraspable by geometry [95 % CI]": (
+                    rate(sum(r.verified_success for r in hard), len(hard) + len(hard_errors))
+                    if hard or hard_errors
+                    else "– (none ungraspable by geometry)"
+                ),
+            }
             if every_failed:
-                row.append(rate(sum(r.verified_success for r in mine), len(mine) + len(errored)))
+                record["verified success / all refined objects (graspable ones included) [95 % CI]"] = rate(
+                    sum(r.verified_success for r in mine), len(mine) + len(errored)
+                )
             paired = refiner_robustness(self.robustness, refiner)
             robust = "not checked"
             if paired.objects:
                 objects = f"{paired.objects} object{'s' if paired.objects != 1 else ''}"
                 robust = f"{paired.median_p_refined:.2f} vs {paired.median_p_geometric:.2f} ({objects})"
-            row += [len(errored), _median([r.trials_used for r in mine]), robust]
+            record["refinement errors"] = len(errored)
+            record[f"median simulated {unit} used"] = _median([r.trials_used for r in mine])
+            record["robust success: median p of refined vs best geometric grasps (objects checked)"] = robust
             for engine in engines:
                 held = TransferRate.of([r for r in self.transfer if r.refiner == refiner and r.engine == engine])
-                row.append(rate(held.held, held.verified))
+                record[f"transfer to {engine}: verified refined grasps holding / verified [95 % CI]"] = rate(
+                    held.held, held.verified
+                )
             if not engines:
-                row.append("not checked")
-            rows.append(row)
-        headers = ["refiner", "rescued: verified success / ungraspable by geometry [95 % CI]"]
-        if every_failed:
-            headers.append("verified success / all refined objects (graspable ones included) [95 % CI]")
-        headers += [
-            "refinement errors",
-            f"median simulated {self.config.make_objective().budget_unit} used",
-            "robust success: median p of refined vs best geometric grasps (objects checked)",
-        ]
-        headers += [f"transfer to {engine}: verified refined grasps holding / verified [95 % CI]" for engine in engines]
-        if not engines:
-            headers.append("transfer to another model")
-        return Table(headers, rows)
+                record["transfer to another model"] = "not checked"
+            records.append(record)
+        return Table.of(records)
 
     def comparison_table(self) -> Table:
         """Refiners at equal budget; trials to the first success are counted for verified refinements only and
         the others (censored at the budget) are counted beside them."""
         budget, unit = self.config.budget, self.config.make_objective().budget_unit
-        rows = []
+        records = []
         for refiner in self.refiners:
             mine, errored = self.of(refiner), self.errors_of(refiner)
             total = len(mine) + len(errored)
             first = [
                 r.trials_to_first_success for r in mine if r.verified_success and r.trials_to_first_success is not None
             ]
-            rows.append(
-                [
-                    refiner,
-                    total,
-                    f"{sum(r.verified_success for r in mine)}/{total}",
-                    f"{sum(r.solved for r in mine)}/{total}",
-                    _median(first),
-                    f"{len(first)}/{total}",
-                    f"{total - len(first)}/{total}",
-                    _median([r.trials_used for r in mine]),
-                    _median([r.wall_s for r in mine]),
-                    sum(r.wall_s for r in mine) if mine else None,
-                ]
+            records.append(
+                {
+                    "refiner": refiner,
+                    "refined objects": total,
+                    "verified success / refined": f"{sum(r.verified_success for r in mine)}/{total}",
+                    "solved by the stop rule / refined": f"{sum(r.solved for r in mine)}/{total}",
+                    f"median {unit} to first success (verified refinements)": _median(first),
+                    "verified with a first success / refined": f"{len(first)}/{total}",
+                    f"censored: no verified first success within {budget} {unit} (≥ {budget}) / refined": (
+                        f"{total - len(first)}/{total}"
+                    ),
+                    f"median {unit} used (all refinements)": _median([r.trials_used for r in mine]),
+                    "median wall (s)": _median([r.wall_s for r in mine]),
+                    "total wall (s)": sum(r.wall_s for r in mine) if mine else None,
+                }
             )
-        headers = [
-            "refiner",
-            "refined objects",
-            "verified success / refined",
-            "solved by the stop rule / refined",
-            f"median {unit} to first success (verified refinements)",
-            "verified with a first success / refined",
-            f"censored: no verified first success within {budget} {unit} (≥ {budget}) / refined",
-            f"median {unit} used (all refinements)",
-            "median wall (s)",
-            "total wall (s)",
-        ]
-        return Table(headers, rows)
+        return Table.of(records)
 
     @property
     def objective(self) -> str:
@@ -310,65 +316,55 @@ class RunSummary:
     def robustness_summary_table(self) -> Table:
         """Per refiner: the median robust success of its refined grasps against the best geometric candidates
         of the same objects, with how many objects that is and how many are missing and why."""
-        rows = []
+        records = []
         for refiner in self.refiners:
             mine = self.of(refiner)
+            refined = len(mine) + len(self.errors_of(refiner))
             paired = refiner_robustness(self.robustness, refiner)
             checked = {r.object for r in self.robustness if r.grasp == refined_kind(refiner)}
-            rows.append(
-                [
-                    refiner,
-                    len(mine) + len(self.errors_of(refiner)),
-                    f"{paired.objects}/{len(mine) + len(self.errors_of(refiner))}",
-                    len(self.errors_of(refiner)),
-                    sum(r.object not in checked for r in mine),
-                    paired.median_p_refined,
-                    paired.median_p_geometric,
-                    f"{paired.refined_better}/{paired.tied}/{paired.refined_worse}",
-                ]
+            records.append(
+                {
+                    "refiner": refiner,
+                    "refined objects": refined,
+                    "checked: objects with refined and geometric robust success / refined objects": (
+                        f"{paired.objects}/{refined}"
+                    ),
+                    "refiner raised (no refined grasp)": len(self.errors_of(refiner)),
+                    "refined grasps not checked": sum(r.object not in checked for r in mine),
+                    "median robust success p, refined grasps (checked objects)": paired.median_p_refined,
+                    "median robust success p, best geometric candidates (same objects)": paired.median_p_geometric,
+                    "objects: refined higher / equal / lower p than geometric": (
+                        f"{paired.refined_better}/{paired.tied}/{paired.refined_worse}"
+                    ),
+                }
             )
-        headers = [
-            "refiner",
-            "refined objects",
-            "checked: objects with refined and geometric robust success / refined objects",
-            "refiner raised (no refined grasp)",
-            "refined grasps not checked",
-            "median robust success p, refined grasps (checked objects)",
-            "median robust success p, best geometric candidates (same objects)",
-            "objects: refined higher / equal / lower p than geometric",
-        ]
-        return Table(headers, rows)
+        return Table.of(records)
 
     def transfer_table(self) -> Table:
         """Per refiner and model: the transfer rate of the refined grasps verified in MuJoCo (verified ones that
         hold in the other model / verified ones), the unverified ones, the starts, and the objects missing."""
-        rows = []
+        records = []
         for engine in sorted({r.engine for r in self.transfer}):
             for refiner in self.refiners:
                 mine = [r for r in self.transfer if r.refiner == refiner and r.engine == engine]
                 checked = {r.object for r in mine}
                 transfer = TransferRate.of(mine)
-                rows.append(
-                    [
-                        refiner,
-                        engine,
-                        rate(transfer.held, transfer.verified),
-                        f"{transfer.unverified_held}/{transfer.unverified}",
-                        f"{transfer.starts_failing}/{transfer.starts}",
-                        sum(r.object not in checked for r in self.of(refiner)),
-                        len(self.errors_of(refiner)),
-                    ]
+                records.append(
+                    {
+                        "refiner": refiner,
+                        "checked in": engine,
+                        "transfer rate: verified refined grasps holding (all trials) / verified in MuJoCo [95 % CI]": (
+                            rate(transfer.held, transfer.verified)
+                        ),
+                        "unverified refined grasps holding / unverified": (
+                            f"{transfer.unverified_held}/{transfer.unverified}"
+                        ),
+                        "failed starts still failing / starts": f"{transfer.starts_failing}/{transfer.starts}",
+                        "refined objects not checked": sum(r.object not in checked for r in self.of(refiner)),
+                        "refiner raised (no refined grasp)": len(self.errors_of(refiner)),
+                    }
                 )
-        headers = [
-            "refiner",
-            "checked in",
-            "transfer rate: verified refined grasps holding (all trials) / verified in MuJoCo [95 % CI]",
-            "unverified refined grasps holding / unverified",
-            "failed starts still failing / starts",
-            "refined objects not checked",
-            "refiner raised (no refined grasp)",
-        ]
-        return Table(headers, rows)
+        return Table.of(records)
 
     def error_table(self) -> Table:
         """Every object that failed, and every refiner that raised on an object, with the reason."""
@@ -410,7 +406,7 @@ def runs_table(runs: Sequence[tuple[str, RunSummary]]) -> Table:
     """Several runs side by side (e.g. one per objective): per run and refiner, the verified success, the median
     robust success of the refined grasps against the best geometric candidates of the same objects, and the
     transfer rate per model, each with its denominator."""
-    rows = []
+    records = []
     for label, summary in runs:
         engines = sorted({r.engine for r in summary.transfer})
         for refiner in summary.refiners:
@@ -420,29 +416,27 @@ def runs_table(runs: Sequence[tuple[str, RunSummary]]) -> Table:
             for engine in engines:
                 held = TransferRate.of([r for r in summary.transfer if r.refiner == refiner and r.engine == engine])
                 rates.append(f"{engine}: {rate(held.held, held.verified)}")
-            rows.append(
-                [
-                    label,
-                    summary.objective,
-                    refiner,
-                    f"{sum(r.verified_success for r in summary.of(refiner))}/{total}",
-                    f"{paired.objects}/{total}",
-                    paired.median_p_refined if paired.objects else "not checked",
-                    paired.median_p_geometric if paired.objects else "not checked",
-                    "; ".join(rates) or "not checked",
-                ]
+            records.append(
+                {
+                    "run": label,
+                    "objective": summary.objective,
+                    "refiner": refiner,
+                    "verified success / refined objects": (
+                        f"{sum(r.verified_success for r in summary.of(refiner))}/{total}"
+                    ),
+                    "objects with refined and geometric robust success / refined objects": f"{paired.objects}/{total}",
+                    "median robust success p, refined grasps": (
+                        paired.median_p_refined if paired.objects else "not checked"
+                    ),
+                    "median robust success p, best geometric candidates (same objects)": (
+                        paired.median_p_geometric if paired.objects else "not checked"
+                    ),
+                    "transfer rate per model: verified refined grasps holding / verified in MuJoCo [95 % CI]": (
+                        "; ".join(rates) or "not checked"
+                    ),
+                }
             )
-    headers = [
-        "run",
-        "objective",
-        "refiner",
-        "verified success / refined objects",
-        "objects with refined and geometric robust success / refined objects",
-        "median robust success p, refined grasps",
-        "median robust success p, best geometric candidates (same objects)",
-        "transfer rate per model: verified refined grasps holding / verified in MuJoCo [95 % CI]",
-    ]
-    return Table(headers, rows)
+    return Table.of(records)
 
 
 def _median(values: Sequence[float]) -> float | None:
