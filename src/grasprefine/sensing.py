@@ -38,8 +38,8 @@ class DepthSensorConfig:
         baseline_m: stereo baseline, metres (D435: 50 mm).
         focal_px: the sensor's own focal length, pixels, at its native resolution (D435 at 848 px, 87°: 447).
         subpixel_rms: RMS error of the disparity match, pixels (Intel: about 0.05–0.1 on textured scenes).
-        quantisation_m: depth unit, metres (1 mm: a 16-bit PNG in millimetres); 0 disables.
         occlusion_shadow: drop the pixels one imager sees and the other does not (the stereo shadow).
+        quantisation_m: depth unit, metres (1 mm: a 16-bit PNG in millimetres); 0 disables.
         edge_jump_m: a depth step larger than this between neighbouring pixels is an edge, metres.
         edge_dropout: probability that a pixel next to an edge is missing.
         random_dropout: probability that any other pixel is missing.
@@ -49,8 +49,8 @@ class DepthSensorConfig:
     baseline_m: float = 0.050
     focal_px: float = 447.0
     subpixel_rms: float = 0.1
-    quantisation_m: float = 0.001
     occlusion_shadow: bool = True
+    quantisation_m: float = 0.001
     edge_jump_m: float = 0.005
     edge_dropout: float = 0.5
     random_dropout: float = 0.001

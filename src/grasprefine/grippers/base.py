@@ -34,6 +34,9 @@ class GripperConfig:
         max_opening: largest jaw opening between the pads' inner faces, metres.
         grip_force: force of each finger when squeezing, newtons (the RG2: 3–40).
         closing_speed: rate at which the free opening shrinks when closing, m/s; set by the finger damping.
+        position_gain: stiffness of the palm's x/y/z position servo, N/m.
+        yaw_gain: stiffness of the palm's yaw servo, N·m/rad.
+        palm_force_limit: largest force of the palm's x/y/z servo, newtons.
         pad_size: pad thickness along the closing axis, width across it, and height, metres.
         pad_friction: sliding, torsional and rolling friction of the pads (pad contacts use condim 4); under
             the ``object`` friction model it applies only to contacts that do not involve the object.
@@ -41,24 +44,21 @@ class GripperConfig:
         palm_size: palm box sides (x along the closing axis, y, z), metres.
         palm_mass: kilograms (gravity-compensated).
         finger_mass: kilograms each (gravity-compensated).
-        position_gain: stiffness of the palm's x/y/z position servo, N/m.
-        yaw_gain: stiffness of the palm's yaw servo, N·m/rad.
-        palm_force_limit: largest force of the palm's x/y/z servo, newtons.
     """
 
     model: str = "rg2"
     max_opening: float = 0.110
     grip_force: float = 20.0
     closing_speed: float = 0.2
+    position_gain: float = 4000.0
+    yaw_gain: float = 30.0
+    palm_force_limit: float = 80.0
     pad_size: tuple[float, float, float] = (0.008, 0.022, 0.035)
     pad_friction: tuple[float, float, float] = (1.0, 0.005, 0.0001)
     finger_length: float = 0.07
     palm_size: tuple[float, float, float] = (0.14, 0.04, 0.05)
     palm_mass: float = 0.6
     finger_mass: float = 0.05
-    position_gain: float = 4000.0
-    yaw_gain: float = 30.0
-    palm_force_limit: float = 80.0
 
     def __post_init__(self) -> None:
         if self.grip_force <= 0:

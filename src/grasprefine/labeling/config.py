@@ -14,7 +14,15 @@ class LabelerConfig:
     """Every threshold of the labeller.
 
     Attributes:
-        reference_width: image width, pixels, for which the pixel settings below are stated.
+        fallback: when the published checks give no candidate, propose best-effort ``fallback`` candidates
+            (:mod:`grasprefine.labeling.fallback`). Off by default: the method as published.
+        fallback_antipodal_tolerance_deg: fallback: relaxed antipodal tolerance at both contacts, degrees.
+        fallback_direction_step_deg: fallback: grasp directions tried through each keypoint, degrees apart.
+        fallback_clearance_px: fallback: at the widest opening, each jaw starts at least this far from its
+            contact, pixels.
+        fallback_min_inside_fraction: fallback: at least this fraction of the grasp line lies on the object.
+        fallback_max_candidates: fallback: at most this many candidates (the cheapest after de-duplication).
+        reference_width: image width, pixels, for which the pixel settings are stated (the fallback's too).
         min_object_height_m: segmentation: a pixel is object if it stands this far above the table plane, metres.
         plane_inlier_m: segmentation: RANSAC inlier distance for the table plane, metres.
         plane_iterations: segmentation: RANSAC iterations (seeded, deterministic).
@@ -42,16 +50,14 @@ class LabelerConfig:
         min_inside_fraction: at least this fraction of the grasp line between the contacts lies on the object.
         direction_bin_deg: per keypoint, only the most antipodal pair in each grasp-direction bin is kept, degrees.
         dedup_iou: a candidate whose rectangle overlaps a better one by more than this IoU is a duplicate.
-        fallback: when the published checks give no candidate, propose best-effort ``fallback`` candidates
-            (:mod:`grasprefine.labeling.fallback`). Off by default: the method as published.
-        fallback_antipodal_tolerance_deg: fallback: relaxed antipodal tolerance at both contacts, degrees.
-        fallback_direction_step_deg: fallback: grasp directions tried through each keypoint, degrees apart.
-        fallback_clearance_px: fallback: at the widest opening, each jaw starts at least this far from its
-            contact, pixels.
-        fallback_min_inside_fraction: fallback: at least this fraction of the grasp line lies on the object.
-        fallback_max_candidates: fallback: at most this many candidates (the cheapest after de-duplication).
     """
 
+    fallback: bool = False
+    fallback_antipodal_tolerance_deg: float = 30.0
+    fallback_direction_step_deg: float = 5.0
+    fallback_clearance_px: float = 2.0
+    fallback_min_inside_fraction: float = 0.75
+    fallback_max_candidates: int = 10
     reference_width: int = 640
     min_object_height_m: float = 0.003
     plane_inlier_m: float = 0.001
@@ -76,12 +82,6 @@ class LabelerConfig:
     min_inside_fraction: float = 0.9
     direction_bin_deg: float = 10.0
     dedup_iou: float = 0.5
-    fallback: bool = False
-    fallback_antipodal_tolerance_deg: float = 30.0
-    fallback_direction_step_deg: float = 5.0
-    fallback_clearance_px: float = 2.0
-    fallback_min_inside_fraction: float = 0.75
-    fallback_max_candidates: int = 10
 
     def scale(self, image_width: int) -> float:
         """Factor applied to pixel settings for an image ``image_width`` pixels wide."""
