@@ -15,10 +15,12 @@ from grasprefine.robots import ROBOTS, get_robot
 from grasprefine.robots.base import CARRY
 from grasprefine.robots.ur5 import (
     HOME_JOINTS,
+    chain_solutions,
     flange_target,
     forward_kinematics,
     inverse_kinematics,
     nearest_solution,
+    solve_branches,
     top_down_grasp_pose,
 )
 from grasprefine.sim import SimConfig, make_engine
@@ -70,6 +72,23 @@ def test_the_ur5_plan_follows_the_straight_moves_and_the_carry_at_its_fingertips
     steps = np.abs(np.diff(np.vstack([motion.start, motion.descent, motion.lift, motion.carry]), axis=0))
     assert steps.max() < 0.05  # unwrapped: no joint jumps by a turn (yaw 2.9 rad is near the wrap)
     assert driver.plan(approach, at_grasp, lifted, (13, 50), carry + np.array([0.0, 1.5, 0.0, 0.0])) == CARRY
+
+
+def test_a_chain_of_solutions_turns_a_joint_past_a_half_turn_without_jumping_a_full_one():
+    mount = SimConfig(robot="ur5").mount
+    yaws = np.linspace(-0.3, 3.3, 91)  # the chain's last joint turns from −0.04 through −π to −3.64 rad
+    poses = top_down_grasp_pose(np.tile([0.05, 0.02, 0.05], (len(yaws), 1)), yaws)
+    joints, valid = solve_branches(flange_target(poses, mount))
+    chain = chain_solutions(joints, valid)
+    assert chain.shape == (91, 6) and chain[-1, 5] < -math.pi < chain[0, 5]
+    assert np.abs(np.diff(chain, axis=0)).max() < 0.05  # no joint jumps by a turn
+    assert chain[-1, 5] - chain[0, 5] == pytest.approx(-(yaws[-1] - yaws[0]), abs=1e-9)  # the wrist follows the yaw
+    reached = mount.base_pose() @ forward_kinematics(chain)
+    assert reached == pytest.approx(mount.base_pose() @ flange_target(poses, mount), abs=1e-9)
+    assert chain[0] == pytest.approx(nearest_solution(joints[0][valid[0]]))
+    unreachable = top_down_grasp_pose(np.array([0.0, 1.5, 0.05]), 0.0)
+    joints, valid = solve_branches(flange_target(np.concatenate([poses[:3], unreachable[None]]), mount))
+    assert chain_solutions(joints, valid) == 3  # the first knot without a solution
 
 
 def test_ik_choice_is_the_solution_nearest_home():

@@ -9,6 +9,7 @@ angles in radians.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import TYPE_CHECKING
 
@@ -175,9 +176,34 @@ def top_down_grasp_pose(position: np.ndarray, yaw: float | np.ndarray) -> np.nda
 def flange_target(grasp_pose_world: np.ndarray, mount: ArmMount) -> np.ndarray:
     """The flange pose, in the arm's base frame, that puts the fingertips at ``grasp_pose_world`` (4×4, or
     (k, 4, 4) for k poses)."""
+    world_to_base, fingertips_to_flange = _mount_inverses(mount)
+    return world_to_base @ grasp_pose_world @ fingertips_to_flange
+
+
+@functools.cache
+def _mount_inverses(mount: ArmMount) -> tuple[np.ndarray, np.ndarray]:
+    """The inverses of ``mount``'s base pose and of its fingertip offset (4×4 each), computed once per mount."""
     tcp = np.eye(4)
     tcp[2, 3] = mount.tcp_offset
-    return np.linalg.inv(mount.base_pose()) @ grasp_pose_world @ np.linalg.inv(tcp)
+    return np.linalg.inv(mount.base_pose()), np.linalg.inv(tcp)
+
+
+def chain_solutions(joints: np.ndarray, valid: np.ndarray, start: np.ndarray = HOME_JOINTS) -> np.ndarray | int:
+    """One joint solution per knot of a path from :func:`solve_branches` (``joints`` (k, 8, 6), ``valid``
+    (k, 8)): the first knot's nearest ``start``, each later one nearest the one before (the sum of each joint's
+    wrapped difference, radians), unwrapped onto it so that no joint turns the long way round: (k, 6). Where a
+    knot has no solution, its index instead."""
+    missing = ~valid.any(axis=1)
+    if missing.any():
+        return int(np.argmax(missing))
+    first = np.where(valid[0], np.abs(_wrap(joints[0] - start)).sum(axis=1), np.inf)
+    turns = np.abs(joints[1:, None, :, :] - joints[:-1, :, None, :])  # both in [−π, π): under a full turn
+    steps = np.minimum(turns, 2 * math.pi - turns).sum(axis=3)  # wrapped, (k-1, from, to)
+    nearest_next = np.argmin(np.where(valid[1:, None, :], steps, np.inf), axis=2).tolist()  # (k-1, from)
+    branches = [int(np.argmin(first))]
+    for nearest in nearest_next:
+        branches.append(nearest[branches[-1]])
+    return np.unwrap(joints[np.arange(len(joints)), branches], axis=0)
 
 
 class Ur5Driver:
@@ -198,10 +224,10 @@ class Ur5Driver:
         self, approach: np.ndarray, at_grasp: np.ndarray, lifted: np.ndarray, steps: tuple[int, int], carry: np.ndarray
     ) -> TrialMotion | str:
         """The trial's motion (see :meth:`PoseDriver.plan`) from one batch of inverse kinematics
-        (:func:`solve_branches`): the approach pose's solution nearest home, then knots along the motion, each
-        nearest the one before and unwrapped onto it (no joint turns the long way round), with joint-space
-        interpolation between them: :data:`IK_WAYPOINTS` along the descent and along the lift, and along the
-        carry every :data:`FOLLOW_KNOT_STEPS`-th pose and the last."""
+        (:func:`solve_branches`, :func:`chain_solutions`): the approach pose's solution nearest home, then knots
+        along the motion, each nearest the one before and unwrapped onto it (no joint turns the long way round),
+        with joint-space interpolation between them: :data:`IK_WAYPOINTS` along the descent and along the lift,
+        and along the carry every :data:`FOLLOW_KNOT_STEPS`-th pose and the last."""
         carry = np.asarray(carry, dtype=float).reshape(-1, 4)
         carried = np.unique(np.r_[np.arange(FOLLOW_KNOT_STEPS - 1, len(carry), FOLLOW_KNOT_STEPS), len(carry) - 1])
         carried = carried[carried >= 0]
@@ -209,15 +235,11 @@ class Ur5Driver:
         lift_knots = straight_line(at_grasp, lifted, IK_WAYPOINTS)
         knots = np.vstack([approach, descent_knots, lift_knots, carry[carried]])
         parts = [APPROACH] + [GRASP_OR_LIFT] * (2 * IK_WAYPOINTS) + [CARRY] * len(carried)
-        joints, valid = solve_branches(flange_target(top_down_grasp_pose(knots[:, :3], knots[:, 3]), self.mount))
-        if not valid[0].any():
-            return APPROACH
-        chain = [nearest_solution(joints[0][valid[0]], HOME_JOINTS)]
-        for candidates, ok, part in zip(joints[1:], valid[1:], parts[1:], strict=True):
-            if not ok.any():
-                return part
-            moves = np.angle(np.exp(1j * (candidates[ok] - chain[-1])))  # in [−π, π], a half turn by its sine
-            chain.append(chain[-1] + moves[int(np.argmin(np.abs(moves).sum(axis=1)))])
+        chain = chain_solutions(
+            *solve_branches(flange_target(top_down_grasp_pose(knots[:, :3], knots[:, 3]), self.mount))
+        )
+        if isinstance(chain, int):
+            return parts[chain]
         descent_end, lift_end = 1 + IK_WAYPOINTS, 1 + 2 * IK_WAYPOINTS
         along = np.arange(IK_WAYPOINTS + 1) / IK_WAYPOINTS  # the knots' fractions of a move, its start included
         return TrialMotion(
@@ -228,10 +250,10 @@ class Ur5Driver:
         )
 
 
-def _interpolated(knots: list[np.ndarray], knot_times: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """Joint targets at ``times``, linear in joint space between ``knots`` at ``knot_times``: (len(times), 6)."""
-    values = np.array(knots)
-    return np.stack([np.interp(times, knot_times, values[:, j]) for j in range(values.shape[1])], axis=1)
+def _interpolated(knots: np.ndarray, knot_times: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Joint targets at ``times``, linear in joint space between ``knots`` (m, 6) at ``knot_times``:
+    (len(times), 6)."""
+    return np.stack([np.interp(times, knot_times, knots[:, j]) for j in range(knots.shape[1])], axis=1)
 
 
 class Ur5Robot:
