@@ -11,7 +11,7 @@ import time
 import cv2
 import numpy as np
 
-from grasprefine.agents import make_refiner, run_refiner
+from grasprefine.agents import RefinementResult, make_refiner, run_refiner
 from grasprefine.evaluation import ObjectClass, ObjectEvaluation, evaluate_object
 from grasprefine.objectives import Objective
 from grasprefine.objects import object_seed
@@ -27,6 +27,7 @@ from grasprefine.store import (
     VerificationTrialRow,
     rect_columns,
 )
+from grasprefine.types import GraspRect
 
 
 def object_rng(config: RunConfig, name: str, purpose: int) -> np.random.Generator:
@@ -124,6 +125,23 @@ def _start_candidate(evaluation: ObjectEvaluation, config: RunConfig, name: str)
     return failed[int(object_rng(config, name, 0).integers(len(failed)))]
 
 
+def refine_start(
+    sim: Engine,
+    name: str,
+    start: GraspRect,
+    config: RunConfig,
+    objective: Objective,
+    refiner_name: str,
+    number: int,
+) -> RefinementResult:
+    """One refiner's refinement (with its verification) of the start grasp ``start`` of object ``name``, as a run
+    makes it: a session seeded with the run's seed at the run's budget, on one thread, and the refiner's seed
+    drawn for its place ``number`` (1-based) in ``config.refiners``."""
+    session = RefinementSession(sim, start, objective, seed=config.seed, budget=config.budget, workers=1)
+    refiner = make_refiner(refiner_name, config.refiner_config(refiner_name))
+    return run_refiner(refiner, session, seed=int(object_rng(config, name, number).integers(2**31)))
+
+
 def _refine(
     record: ObjectRecord,
     sim: Engine,
@@ -134,11 +152,8 @@ def _refine(
 ) -> None:
     start = evaluation.candidates[start_index].rect
     for number, refiner_name in enumerate(config.refiners, start=1):
-        session = RefinementSession(sim, start, objective, seed=config.seed, budget=config.budget, workers=1)
-        refiner = make_refiner(refiner_name, config.refiner_config(refiner_name))
-        seed = int(object_rng(config, record.name, number).integers(2**31))
         try:
-            result = run_refiner(refiner, session, seed=seed)
+            result = refine_start(sim, record.name, start, config, objective, refiner_name, number)
         except Exception as error:  # one refiner's failure is recorded against it; the others still run
             record.refinement_errors.append(
                 RefinementErrorRow(record.name, refiner_name, f"{type(error).__name__}: {error}")
