@@ -4,40 +4,44 @@ Which refiner rescues how many of a run's objects at which budget, without evalu
 each (object, refiner, budget) is one refinement exactly as the run makes it
 (:func:`grasprefine.pipeline.tasks.refine_start`): the object settled and imaged under the run's simulator
 settings, the run's failed start grasp, a session seeded with the run's seed, the refiner's seed drawn for its
-place in the run's refiner list (a refiner the run did not use takes the next place), the objective's centre
-phase and fresh verification. At the run's own budget it gives the run's rows (``--check`` compares them).
+place in the run's refiner list (refiners the run did not use follow it, in the order given here), the
+objective's centre phase and fresh verification. At the run's own budget it gives the run's rows: ``--check``
+requires every column but the wall time to be equal.
 
     python benchmarks/rerefine.py --run runs/default300 --refiners cem:3000 learned:3000 --workers 2 \\
         --out out/rerefine-300
 
-The run folder is only read. Rows go to OUT/rows.jsonl as they finish (a second call skips those done) and a
-Markdown table for ``docs/benchmarks.md`` is printed: per refiner and budget, the refined objects of the
-run's refinement set (for ``refine = ungraspable``, its objects ungraspable by geometry) that verify a robust
-success, with the 95 % Wilson interval, beside the run's own.
+The run folder is only read. Rows go to OUT/rows.jsonl as they finish; a second call with the same run and
+OUT makes only what is missing (refinements that raised are made again). A Markdown table for
+``docs/benchmarks.md`` is printed: per refiner and budget, how many of the run's refined objects (for
+``refine = ungraspable`` its objects ungraspable by geometry) verify a success, beside the run's own rate at
+its budget on the same objects; a refinement that raised counts in the denominator as not verified.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import json
 import multiprocessing as mp
 import statistics
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
 from grasprefine.agents import REFINERS
 from grasprefine.pipeline import RunConfig, open_run
 from grasprefine.pipeline.tasks import refine_start
+from grasprefine.report.summary import rate
 from grasprefine.sim import make_engine
-from grasprefine.stats import wilson_interval
-from grasprefine.store import RefinementRow
+from grasprefine.store import RefinementErrorRow, RefinementRow
 from grasprefine.types import GraspRect
 
-COMPARED = ("verified_success", "trials_used", "centre_trials_used", "verify_successes", "best_x", "best_y")
-"""The columns ``--check`` requires to equal the run's (the outcome, the samples spent, and where it ended)."""
+UNCHECKED = ("wall_s",)
+"""The only column ``--check`` lets differ from the run's (the time a refinement took)."""
 
 
 def parse_refiner(text: str) -> tuple[str, int | None]:
@@ -46,31 +50,54 @@ def parse_refiner(text: str) -> tuple[str, int | None]:
     if name not in REFINERS:
         raise argparse.ArgumentTypeError(f"{text!r}: no refiner {name!r}; choose one of {', '.join(REFINERS)}")
     if budget and not (budget.isdigit() and int(budget) > 0):
-        raise argparse.ArgumentTypeError(f"{text!r}: the budget must be a positive whole number of samples")
+        raise argparse.ArgumentTypeError(f"{text!r}: the budget must be a positive whole number")
     return name, int(budget) if budget else None
 
 
-def _refine(job: tuple[RunConfig, str, GraspRect, str]) -> dict[str, Any]:
-    """One refinement of ``(run settings at the budget wanted, object, start grasp, refiner)``; an error is
-    recorded, not raised."""
-    config, name, start, refiner = job
-    started = time.perf_counter()
-    order = list(config.refiners) + [r for r in REFINERS if r not in config.refiners]
+def _refine(job: tuple[RunConfig, str, GraspRect, str, int]) -> dict[str, Any]:
+    """One refinement of ``(run settings at the budget wanted, object, start grasp, refiner, its place)``: the
+    run's row of it (its ``wall_s`` the refinement's own) and ``setup_s``, the object's loading, settling and
+    imaging, seconds; an error is recorded, not raised."""
+    config, name, start, refiner, number = job
     record: dict[str, Any] = {"object": name, "refiner": refiner, "budget": config.budget}
+    started = time.perf_counter()
     try:
         sim = make_engine(name, config.sim)
-        result = refine_start(sim, name, start, config, config.make_objective(), refiner, order.index(refiner) + 1)
+        setup_s = time.perf_counter() - started
+        result = refine_start(sim, name, start, config, config.make_objective(), refiner, number)
     except Exception as error:  # one failure is recorded against its refinement; the others go on
-        return record | {"error": f"{type(error).__name__}: {error}", "wall_s": time.perf_counter() - started}
-    return record | dataclasses.asdict(RefinementRow.of(result)) | {"wall_s": time.perf_counter() - started}
+        return record | {"error": f"{type(error).__name__}: {error}"}
+    return record | dataclasses.asdict(RefinementRow.of(result)) | {"setup_s": setup_s}
+
+
+def _read_rows(rows_file: Path) -> list[dict[str, Any]]:
+    """The rows written so far; a last line cut off by a kill is dropped."""
+    if not rows_file.exists():
+        return []
+    rows = []
+    for line in rows_file.read_text().splitlines():
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            print(f"{rows_file}: an incomplete line dropped", file=sys.stderr)
+    return rows
+
+
+def _claim_out(out: Path, run: Path, config: RunConfig) -> None:
+    """Record which run ``out`` belongs to, or refuse an ``out`` that holds another run's rows."""
+    settings = json.dumps(config.to_dict(), sort_keys=True)
+    source = {"run": str(run.resolve()), "settings_digest": hashlib.sha256(settings.encode()).hexdigest()[:16]}
+    claimed = out / "source.json"
+    if claimed.exists() and json.loads(claimed.read_text()) != source:
+        sys.exit(f"error: {out} holds the refinements of another run ({claimed}); use a new --out")
+    out.mkdir(parents=True, exist_ok=True)
+    claimed.write_text(json.dumps(source, indent=2) + "\n")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--run", type=Path, required=True, help="finished run folder (read only)")
-    parser.add_argument(
-        "--refiners", type=parse_refiner, nargs="+", required=True, help="NAME or NAME:BUDGET (samples)"
-    )
+    parser.add_argument("--refiners", type=parse_refiner, nargs="+", required=True, help="NAME or NAME:BUDGET")
     parser.add_argument("--objects", nargs="*", help="only these of the run's refined objects")
     parser.add_argument("--workers", type=int, default=2, help="refinements run side by side (processes)")
     parser.add_argument("--check", action="store_true", help="require the run's rows where refiner and budget match")
@@ -82,64 +109,87 @@ def main() -> None:
     with open_run(args.run) as run:
         config = run.config
         stored = {(r.object, r.refiner): r for r in run.store.read(RefinementRow)}
-    objects = sorted({name for name, _ in stored})
+        raised = {(e.object, e.refiner) for e in run.store.read(RefinementErrorRow)}
+    starts = {name: row.start for (name, _), row in stored.items()}  # one start per object, whichever refiner
+    lost = sorted({name for name, _ in raised} - set(starts))
+    if lost:
+        print(f"left out: {', '.join(lost)} (every refiner raised in the run: no start grasp stored)", file=sys.stderr)
+    objects = sorted(starts)
     if args.objects:
         unknown = sorted(set(args.objects) - set(objects))
         if unknown:
-            parser.error(f"--objects {' '.join(unknown)}: not refined in {args.run}")
-        objects = sorted(args.objects)
-    wanted = [(refiner, budget or config.budget) for refiner, budget in args.refiners]
-    args.out.mkdir(parents=True, exist_ok=True)
+            parser.error(f"--objects {' '.join(unknown)}: no refinement of it stored in {args.run}")
+        objects = sorted(set(args.objects))
+    objective = config.make_objective()
+    wanted = list(dict.fromkeys((refiner, budget or config.budget) for refiner, budget in args.refiners))
+    settings = {}
+    for refiner, budget in wanted:
+        try:
+            settings[budget] = dataclasses.replace(config, budget=budget)
+        except ValueError as error:
+            parser.error(f"--refiners {refiner}:{budget}: {error}")
+    order = list(dict.fromkeys([*config.refiners, *(refiner for refiner, _ in wanted)]))
+
+    _claim_out(args.out, args.run, config)
     rows_file = args.out / "rows.jsonl"
-    rows = [json.loads(line) for line in rows_file.read_text().splitlines()] if rows_file.exists() else []
+    rows = [r for r in _read_rows(rows_file) if "error" not in r]
     done = {(r["object"], r["refiner"], r["budget"]) for r in rows}
-    starts = {name: row.start for (name, _), row in stored.items()}  # one start per object, whichever refiner
     jobs = [
-        (dataclasses.replace(config, budget=b), o, starts[o], r)
-        for r, b in wanted
-        for o in objects
-        if (o, r, b) not in done
+        (settings[budget], name, starts[name], refiner, order.index(refiner) + 1)
+        for refiner, budget in wanted
+        for name in objects
+        if (name, refiner, budget) not in done
     ]
     print(f"{len(jobs)} refinements to make ({len(done)} already in {rows_file})", file=sys.stderr)
-    with mp.get_context("spawn").Pool(args.workers) as pool, rows_file.open("a") as out:
-        for record in pool.imap_unordered(_refine, jobs):
-            out.write(json.dumps(record) + "\n")
+    errors = []
+    with ProcessPoolExecutor(args.workers, mp_context=mp.get_context("spawn")) as pool, rows_file.open("a") as out:
+        for future in as_completed([pool.submit(_refine, job) for job in jobs]):
+            line = json.dumps(future.result())
+            record = json.loads(line)  # as a later call reads it back (tuples as lists)
+            out.write(line + "\n")
             out.flush()
-            rows.append(record)
-            verdict = record.get("error") or f"verified {record['verified_success']}, {record['trials_used']} samples"
+            (errors if "error" in record else rows).append(record)
+            verdict = record.get("error") or f"verified {record['verified_success']}, {record['trials_used']} used"
             print(f"{record['object']} {record['refiner']}:{record['budget']}: {verdict}", file=sys.stderr)
 
+    unit = objective.budget_unit
     print(f"Run {args.run}: {config.sim.world} world, {config.objective} objective, its budget {config.budget}.")
     print()
     print(
-        "| refiner | budget (search samples) | rescued: verified / refined objects [95 % CI] | run's own, same "
-        "objects | median search samples used | median wall per refinement (s) | errors |"
+        f"| refiner | budget ({unit}) | rescued: verified / refined objects [95 % CI] | the run's own at its budget "
+        f"{config.budget}, same objects | median {unit} used (search) | median wall per refinement (s) | raised |"
     )
     print("|---|---|---|---|---|---|---|")
-    mismatches = []
+    mismatches: list[str] = []
+    compared = 0
     for refiner, budget in wanted:
         mine = [r for r in rows if r["refiner"] == refiner and r["budget"] == budget and r["object"] in objects]
-        ok = [r for r in mine if "error" not in r]
-        verified = sum(r["verified_success"] for r in ok)
-        low, high = wilson_interval(verified, len(mine))
-        own = [stored[(r["object"], refiner)] for r in mine if (r["object"], refiner) in stored]
-        own_text = f"{sum(r.verified_success for r in own)}/{len(own)}" if own else "– (not in the run)"
-        samples = statistics.median(r["trials_used"] for r in ok) if ok else None
-        wall = statistics.median(r["wall_s"] for r in ok) if ok else None
-        print(
-            f"| {refiner} | {budget} | {verified}/{len(mine)} = {verified / max(len(mine), 1):.0%} "
-            f"[{low:.0%}, {high:.0%}] | {own_text} | {samples} | {wall and round(wall, 1)} | {len(mine) - len(ok)} |"
-        )
-        if args.check and budget == config.budget:
-            for r in ok:
-                run_row = stored.get((r["object"], refiner))
-                if run_row is not None and any(r[c] != getattr(run_row, c) for c in COMPARED):
+        failed = [e for e in errors if e["refiner"] == refiner and e["budget"] == budget]
+        total = len(mine) + len(failed)
+        verified = sum(r["verified_success"] for r in mine)
+        if refiner in config.refiners:
+            own = [stored[(o, refiner)] for o in objects if (o, refiner) in stored]
+            own_raised = sum((o, refiner) in raised for o in objects)
+            own_text = rate(sum(r.verified_success for r in own), len(own) + own_raised)
+        else:
+            own_text = "– (not in the run)"
+        used = statistics.median(r["trials_used"] for r in mine) if mine else "–"
+        wall = f"{statistics.median(r['wall_s'] for r in mine):.1f}" if mine else "–"
+        print(f"| {refiner} | {budget} | {rate(verified, total)} | {own_text} | {used} | {wall} | {len(failed)} |")
+        if args.check and budget == config.budget and refiner in config.refiners:
+            for r in mine:
+                run_row = dataclasses.asdict(stored[(r["object"], refiner)])
+                compared += 1
+                if any(json.loads(json.dumps(v)) != r[k] for k, v in run_row.items() if k not in UNCHECKED):
                     mismatches.append(f"{r['object']} {refiner}")
+            mismatches += [f"{e['object']} {refiner} (raised: {e['error']})" for e in failed]
     if args.check:
         print()
-        print("check: every refinement at the run's budget equals the run's row" if not mismatches else "")
         if mismatches:
-            sys.exit(f"check failed: {', '.join(mismatches)} differ from the run's rows")
+            sys.exit(f"check failed: {'; '.join(mismatches)}")
+        if not compared:
+            sys.exit("check failed: no refinement at the run's own budget by one of its refiners to compare")
+        print(f"check: all {compared} refinements at the run's budget equal the run's rows (but for the wall time)")
 
 
 if __name__ == "__main__":
