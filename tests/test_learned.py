@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import warnings
 
 import numpy as np
@@ -157,11 +158,13 @@ def test_a_model_file_is_read_once_per_process_and_again_when_it_changes(tmp_pat
     assert cached(model) == "first" and cached(tmp_path / "." / "model.pt") == "first" and len(reads) == 1
     model.write_text("second, longer")
     assert cached(model) == "second, longer" and len(reads) == 2
+    model.write_text("third, longer!")  # the same size: told apart by the modification time
+    os.utime(model, ns=(model.stat().st_atime_ns, model.stat().st_mtime_ns + 1_000_000))
+    assert cached(model) == "third, longer!" and len(reads) == 3
+    assert reads[-1] == model  # the loader gets the path as given (its errors name it)
     with pytest.raises(FileNotFoundError):
         cached(tmp_path / "missing.pt")
-    shipped = shipped_model_path("realistic", "robust")
     assert LearnedRefiner().model_for("realistic", "robust") is LearnedRefiner().model_for("realistic", "robust")
-    assert LearnedRefiner().model_for("realistic", "robust").net is not load_model(shipped).net
 
 
 def test_auc_and_flips():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import json
 import os
@@ -23,8 +24,9 @@ from grasprefine.pipeline import RunConfig, RunFolderError, dataset_objects, loa
 from grasprefine.pipeline.executors import LocalExecutor
 from grasprefine.pipeline.folder import RESULTS_FILE
 from grasprefine.pipeline.run import PHYSICS_KEY
-from grasprefine.pipeline.tasks import process_object
+from grasprefine.pipeline.tasks import process_object, refine_start
 from grasprefine.report import RunSummary, wilson_interval, write_report
+from grasprefine.sim import make_engine
 from grasprefine.store import ObjectRow, RefinementErrorRow, RefinementRow, ResultStore
 
 SMALL = {"objects": 3, "refiners": ("dqn", "cem"), "refine": "failed", "budget": 60}
@@ -258,6 +260,21 @@ def test_report_cells_keep_their_digits():
 def test_report_command_needs_a_run_folder(tmp_path):
     result = CliRunner().invoke(app, ["report", str(tmp_path)])
     assert result.exit_code == 2 and "not a run folder" in result.output
+
+
+def test_a_refinement_made_again_from_the_runs_start_and_seeds_is_the_runs_own(small_run):
+    with open_run(small_run) as run:
+        config, rows = run.config, run.store.read(RefinementRow)
+    assert rows and config.refiners == ("cem",)
+    row = rows[0]
+    again = refine_start(
+        make_engine(row.object, config.sim), row.object, row.start, config, config.make_objective(), "cem", 1
+    )
+    assert dataclasses.replace(RefinementRow.of(again), wall_s=row.wall_s) == row
+    other_place = refine_start(
+        make_engine(row.object, config.sim), row.object, row.start, config, config.make_objective(), "cem", 2
+    )
+    assert RefinementRow.of(other_place).best != row.best  # the refiner's seed follows its place in the list
 
 
 def test_open_run_refuses_a_missing_or_mismatched_configuration(tmp_path, small_run):

@@ -103,7 +103,7 @@ def _add(folder, rows) -> None:
 def test_a_table_of_records_keeps_each_header_beside_its_value_and_refuses_ragged_rows():
     table = Table.of([{"refiner": "cem", "rescued": "2/4"}, {"refiner": "learned", "rescued": "3/4"}])
     assert table.headers == ["refiner", "rescued"] and table.rows == [["cem", "2/4"], ["learned", "3/4"]]
-    assert Table.of([]) == Table([], [])
+    assert Table.of([]) == Table([], []) and Table.of([]).markdown() == "" and Table.of([]).html() == ""
     with pytest.raises(ValueError, match=r"a row's columns \['refiner'\] differ from the table's"):
         Table.of([{"refiner": "cem", "rescued": "2/4"}, {"refiner": "learned"}])
 

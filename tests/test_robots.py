@@ -83,12 +83,12 @@ def test_a_chain_of_solutions_turns_a_joint_past_a_half_turn_without_jumping_a_f
     assert chain.shape == (91, 6) and chain[-1, 5] < -math.pi < chain[0, 5]
     assert np.abs(np.diff(chain, axis=0)).max() < 0.05  # no joint jumps by a turn
     assert chain[-1, 5] - chain[0, 5] == pytest.approx(-(yaws[-1] - yaws[0]), abs=1e-9)  # the wrist follows the yaw
-    reached = mount.base_pose() @ forward_kinematics(chain)
-    assert reached == pytest.approx(mount.base_pose() @ flange_target(poses, mount), abs=1e-9)
+    assert forward_kinematics(chain) == pytest.approx(flange_target(poses, mount), abs=1e-9)
     assert chain[0] == pytest.approx(nearest_solution(joints[0][valid[0]]))
-    unreachable = top_down_grasp_pose(np.array([0.0, 1.5, 0.05]), 0.0)
-    joints, valid = solve_branches(flange_target(np.concatenate([poses[:3], unreachable[None]]), mount))
-    assert chain_solutions(joints, valid) == 3  # the first knot without a solution
+    unreachable = top_down_grasp_pose(np.array([0.0, 1.5, 0.05]), 0.0)[None]
+    for path, first_missing in (([poses[:2], unreachable, poses[2:4], unreachable], 2), ([unreachable, poses], 0)):
+        joints, valid = solve_branches(flange_target(np.concatenate(path), mount))
+        assert chain_solutions(joints, valid) == first_missing
 
 
 def test_ik_choice_is_the_solution_nearest_home():

@@ -97,11 +97,11 @@ def apply_depth_sensor(
     if not config.enabled:
         return exact.astype(np.float32)
     noisy = exact + rng.standard_normal(exact.shape) * config.sigma_m(exact)
-    if config.quantisation_m > 0:
-        noisy = np.round(noisy / config.quantisation_m) * config.quantisation_m
     missing = ~np.isfinite(exact)
     if config.occlusion_shadow:
         missing |= occlusion_shadow(exact, camera.fx * config.baseline_m)
+    if config.quantisation_m > 0:
+        noisy = np.round(noisy / config.quantisation_m) * config.quantisation_m
     edges = depth_edges(exact, config.edge_jump_m)
     missing |= edges & (rng.random(exact.shape) < config.edge_dropout)
     missing |= ~edges & (rng.random(exact.shape) < config.random_dropout)

@@ -10,7 +10,6 @@ was trained under, so it can warn when used under other physics.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import importlib.resources
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -187,19 +186,20 @@ M = TypeVar("M")
 
 def loaded_once(load: Callable[[Path], M]) -> Callable[[Path], M]:
     """``load`` with its models kept for the process, by file: each file is read once however many refiners and
-    objects use it, and again when it changes (its size or modification time). Callers must not change what they
-    get (adapt a copy)."""
-
-    @functools.cache
-    def version(path: Path, size: int, modified_ns: int) -> M:
-        return load(path)
+    objects use it, and again when it changes (its size or modification time, nanoseconds; every version read
+    stays kept). ``load`` gets the path as given, so its errors name it so. Callers must not change what they get
+    (adapt a copy)."""
+    kept: dict[tuple[Path, int, int], M] = {}
 
     def cached(path: Path) -> M:
         try:
             stat = Path(path).stat()
         except OSError:
             return load(path)  # the loader names the missing file
-        return version(Path(path).resolve(), stat.st_size, stat.st_mtime_ns)
+        version = (Path(path).resolve(), stat.st_size, stat.st_mtime_ns)
+        if version not in kept:
+            kept[version] = load(path)
+        return kept[version]
 
     return cached
 

@@ -40,8 +40,8 @@ class Table:
     headers: list[str]
     rows: list[list[Any]]
 
-    @staticmethod
-    def of(records: Sequence[dict[str, Any]]) -> Table:
+    @classmethod
+    def of(cls, records: Sequence[dict[str, Any]]) -> Table:
         """The table of ``records``, one ``{header: value}`` per row, every column's header beside its value; the
         headers are the first record's keys, in order (no records: an empty table, which the report leaves out).
 
@@ -52,17 +52,22 @@ class Table:
         for record in records:
             if list(record) != headers:
                 raise ValueError(f"a row's columns {list(record)} differ from the table's {headers}")
-        return Table(headers, [list(record.values()) for record in records])
+        return cls(headers, [list(record.values()) for record in records])
 
     def markdown(self) -> str:
-        """GitHub-flavoured Markdown."""
+        """GitHub-flavoured Markdown ("" for a table without columns)."""
+        if not self.headers:
+            return ""
         lines = ["| " + " | ".join(self.headers) + " |", "|" + "---|" * len(self.headers)]
         lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in self.rows]
         return "\n".join(lines)
 
     def html(self) -> str:
-        """An HTML table (cells escaped)."""
+        """An HTML table (cells escaped; "" for a table without columns)."""
         from html import escape
+
+        if not self.headers:
+            return ""
 
         head = "".join(f"<th>{escape(h)}</th>" for h in self.headers)
         body = "".join("<tr>" + "".join(f"<td>{escape(cell(v))}</td>" for v in row) + "</tr>" for row in self.rows)

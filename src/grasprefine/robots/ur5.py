@@ -185,19 +185,22 @@ def _mount_inverses(mount: ArmMount) -> tuple[np.ndarray, np.ndarray]:
     """The inverses of ``mount``'s base pose and of its fingertip offset (4×4 each), computed once per mount."""
     tcp = np.eye(4)
     tcp[2, 3] = mount.tcp_offset
-    return np.linalg.inv(mount.base_pose()), np.linalg.inv(tcp)
+    inverses = np.linalg.inv(mount.base_pose()), np.linalg.inv(tcp)
+    for inverse in inverses:
+        inverse.setflags(write=False)  # shared by every call for this mount
+    return inverses
 
 
 def chain_solutions(joints: np.ndarray, valid: np.ndarray, start: np.ndarray = HOME_JOINTS) -> np.ndarray | int:
-    """One joint solution per knot of a path from :func:`solve_branches` (``joints`` (k, 8, 6), ``valid``
-    (k, 8)): the first knot's nearest ``start``, each later one nearest the one before (the sum of each joint's
-    wrapped difference, radians), unwrapped onto it so that no joint turns the long way round: (k, 6). Where a
-    knot has no solution, its index instead."""
+    """One joint solution per knot of a path from :func:`solve_branches` (``joints`` (k, 8, 6), each angle in
+    [−π, π) as it gives them, radians; ``valid`` (k, 8)): the first knot's nearest ``start``, each later one
+    nearest the one before (the sum of each joint's wrapped difference), unwrapped onto it so that no joint turns
+    the long way round: (k, 6). Where a knot has no solution, the index of the first such knot instead."""
     missing = ~valid.any(axis=1)
     if missing.any():
         return int(np.argmax(missing))
     first = np.where(valid[0], np.abs(_wrap(joints[0] - start)).sum(axis=1), np.inf)
-    turns = np.abs(joints[1:, None, :, :] - joints[:-1, :, None, :])  # both in [−π, π): under a full turn
+    turns = np.abs(joints[1:, None, :, :] - joints[:-1, :, None, :])  # both in [−π, π): under a full turn apart
     steps = np.minimum(turns, 2 * math.pi - turns).sum(axis=3)  # wrapped, (k-1, from, to)
     nearest_next = np.argmin(np.where(valid[1:, None, :], steps, np.inf), axis=2).tolist()  # (k-1, from)
     branches = [int(np.argmin(first))]
