@@ -30,7 +30,7 @@ from grasprefine.pipeline import RunConfig, load_config, open_run, run_experimen
 from grasprefine.refinement import BudgetExhaustedError, RefinementSession
 from grasprefine.report.summary import RunSummary
 from grasprefine.sim import GraspSimulator
-from grasprefine.store import CandidateRow, RefinementRow, VerificationTrialRow
+from grasprefine.store import CandidateRow, ObjectRow, RefinementRow, VerificationTrialRow
 from grasprefine.types import GraspRect
 
 PAPER_BUDGET = 60
@@ -234,12 +234,18 @@ def test_robust_run_stores_candidate_estimates_and_the_robust_verification(tmp_p
         candidates = run.store.read(CandidateRow)
         refinements = run.store.read(RefinementRow)
         fresh = run.store.read(VerificationTrialRow)
+        (evaluated,) = run.store.read(ObjectRow)
         summary = RunSummary.load(run)
     # The budget is counted in the objective's unit wherever it is shown.
     assert refinements and any("uncertainty samples used" in line for line in lines)
     assert "median simulated uncertainty samples used" in summary.rescue_table().headers
     assert "median uncertainty samples used (all refinements)" in summary.comparison_table().headers
     assert candidates and all(1 <= c.robust_samples <= 10 and c.robust_p is not None for c in candidates)
+    assert evaluated.seconds_judge > 0  # the robust estimates, beyond the candidates' 3 trials, timed and reported
+    stages = dict(summary.stage_table().rows)
+    assert stages["candidates judged by the objective beyond their trials (robust: their estimates)"] == pytest.approx(
+        evaluated.seconds_judge
+    )
     for row in refinements:
         assert row.objective == "robust" and row.verify_samples == 10 and len(fresh) == 10
         assert row.verify_p == row.verify_successes / 10 and row.verify_ci_low <= row.verify_p <= row.verify_ci_high

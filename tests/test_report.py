@@ -108,6 +108,13 @@ def test_a_table_of_records_keeps_each_header_beside_its_value_and_refuses_ragge
         Table.of([{"refiner": "cem", "rescued": "2/4"}, {"refiner": "learned"}])
 
 
+def test_the_stage_table_says_where_no_object_recorded_the_objectives_judging(run_folder):
+    stages = dict(RunSummary.read(run_folder).stage_table().rows)
+    assert stages["candidates judged by the objective beyond their trials (robust: their estimates)"] == (
+        "not recorded (the paper objective, or a run older than schema version 6)"
+    )
+
+
 def test_unchecked_sections_name_the_command_that_fills_them(run_folder):
     markdown = write_report(run_folder)[0].read_text()
     assert "Not checked (2 refined objects): `grasprefine robustness RUN_DIR` fills this section." in markdown

@@ -36,7 +36,7 @@ def _execute(path: Path, statement: str) -> None:
 
 def _other_schema_version(folder: Path) -> str:
     _execute(folder / "results.sqlite", "UPDATE meta SET value = '2' WHERE key = 'schema_version'")
-    return "results.sqlite: results schema version 2, this grasprefine reads 5 (and upgrades 3 and 4)"
+    return "results.sqlite: results schema version 2, this grasprefine reads 6 (and upgrades 3, 4 and 5)"
 
 
 def _another_programs_database(folder: Path) -> str:
@@ -208,7 +208,7 @@ def test_a_version_3_run_folder_is_upgraded_by_the_first_command_that_opens_it(s
     result = CliRunner().invoke(app, ["report", str(folder)])
     assert result.exit_code == 0, result.output
     with open_run(folder) as run:
-        assert run.store.meta("schema_version") == "5" and run.store.read(RefinementRow) == refinements
+        assert run.store.meta("schema_version") == "6" and run.store.read(RefinementRow) == refinements
         transfer = {(r.object, r.refiner, r.grasp, r.engine): r for r in run.store.read(TransferRow)}
     checked = transfer[(refinement.object, refinement.refiner, "refined", "pybullet")]
     assert (checked.samples, checked.successes, checked.holds) == (3, 3, True)

@@ -14,7 +14,8 @@ import pytest
 
 from grasprefine.evaluation import ObjectClass
 from grasprefine.store import (
-    ADDED_IN_5,
+    ADDED,
+    SCHEMA_VERSION,
     TABLES,
     ObjectRecord,
     ObjectRow,
@@ -149,6 +150,10 @@ def _tables(db: sqlite3.Connection) -> set[str]:
     return {row[0] for row in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
 
 
+ADDED_TYPES = {"lost_in": "TEXT", "seconds_judge": "REAL"}
+"""The SQL types of the columns added since version 3."""
+
+
 def test_a_fresh_database_has_version_3s_tables_but_for_the_renamed_added_and_stricter_columns(tmp_path):
     ResultStore(tmp_path / "fresh.sqlite").close()
     old = sqlite3.connect(":memory:")
@@ -160,7 +165,7 @@ def test_a_fresh_database_has_version_3s_tables_but_for_the_renamed_added_and_st
         expected = [
             (renamed.get(name, name), kind, int(notnull or name in stricter), pk)
             for name, kind, notnull, pk in _table_info(old, table)
-        ] + [(name, "TEXT", 0, 0) for name in ADDED_IN_5.get(table, ())]
+        ] + [(name, ADDED_TYPES[name], 0, 0) for added in ADDED.values() for name in added.get(table, ())]
         assert sorted(_table_info(fresh, table)) == sorted(expected), table  # in the rows' field order
     assert _table_info(fresh, "objects")[2] == ("class", "TEXT", 1, 0)  # ObjectRow.object_class, named by its field
     assert _table_info(fresh, "transfer")[4:8] == [
@@ -193,7 +198,8 @@ def test_a_version_3_database_is_accepted_and_upgraded_in_place_with_the_same_va
     before = path.read_bytes()
     assert check_results_file(path) and path.read_bytes() == before  # upgradable; the check only reads
     store = ResultStore(path)
-    assert store.meta("schema_version") == "5" and store.meta("created") == "2024-01-01T00:00:00+00:00"
+    assert store.meta("schema_version") == str(SCHEMA_VERSION) == "6"
+    assert store.meta("created") == "2024-01-01T00:00:00+00:00"
     assert store.read(RefinementRow) == [
         RefinementRow(
             **dict(
@@ -271,7 +277,7 @@ def test_a_version_3_database_that_cannot_be_written_is_one_error_naming_it(tmp_
     with pytest.raises(ResultsFileError) as raised:
         ResultStore(path)
     assert str(raised.value).startswith(
-        f"{path}: results schema version 3 needs upgrading to 5 in place, which needs write access to the file "
+        f"{path}: results schema version 3 needs upgrading to 6 in place, which needs write access to the file "
         "(SQLite: attempt to write a readonly database)"
     )
     assert "\n" not in str(raised.value) and path.read_bytes() == before
@@ -410,8 +416,25 @@ def test_a_version_4_database_gains_the_phase_column_and_keeps_its_trials(tmp_pa
     db.close()
     assert check_results_file(path)
     upgraded = ResultStore(path)
-    assert upgraded.meta("schema_version") == "5"
+    assert upgraded.meta("schema_version") == "6"
     assert upgraded.read(TrialRow) == [dataclasses.replace(trial, lost_in=None)]  # not recorded before version 5
     columns = [row[1] for row in upgraded.db.execute("PRAGMA table_info(verification_trials)")]
     assert columns[-1] == "lost_in"
+    upgraded.close()
+
+
+def test_a_version_5_database_gains_the_judging_time_and_keeps_its_objects(tmp_path):
+    path = tmp_path / "results.sqlite"
+    store = ResultStore(path)
+    store.add(ObjectRecord("a", 0, ObjectClass.GRASPABLE, seconds={"setup": 1.0, "trials": 2.0, "judge": 30.0}))
+    (stored,) = store.read(ObjectRow)
+    assert (stored.seconds_trials, stored.seconds_judge) == (2.0, 30.0)
+    store.close()
+    with sqlite3.connect(path) as db:  # as version 5 made it: objects without seconds_judge
+        db.execute("ALTER TABLE objects DROP COLUMN seconds_judge")
+        db.execute("UPDATE meta SET value = '5' WHERE key = 'schema_version'")
+    db.close()
+    upgraded = ResultStore(path)
+    assert upgraded.meta("schema_version") == "6"
+    assert upgraded.read(ObjectRow) == [dataclasses.replace(stored, seconds_judge=None)]  # not recorded before 6
     upgraded.close()

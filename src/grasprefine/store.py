@@ -5,12 +5,13 @@ Every table is defined once, by its row dataclass: its columns are the row's fie
 by their type hints (``str`` TEXT, ``int`` and ``bool`` INTEGER, ``float`` REAL, ``bytes`` BLOB, tuples and
 dictionaries TEXT holding JSON; NOT NULL unless the hint admits None); its primary key is the row's
 ``primary_key``. Each row's docstring documents its fields, with units; :data:`SCHEMA` is the SQL that creates the
-tables. The tables (schema version 5, ``meta.schema_version``):
+tables. The tables (schema version 6, ``meta.schema_version``):
 
 * ``meta`` (:class:`MetaRow`): ``schema_version``, ``config`` (the run's configuration as JSON), ``created``,
   ``versions`` (grasprefine's and the result-moving libraries' versions when the run started, JSON;
   :mod:`grasprefine.versions`).
-* ``objects`` (:class:`ObjectRow`): one row per finished object: its class, stage timings and overhead image.
+* ``objects`` (:class:`ObjectRow`): one row per finished object: its class, stage timings (the objective's own
+  judging of the candidates among them) and overhead image.
 * ``candidates`` (:class:`CandidateRow`): the labeller's candidates with their N-trial result and, under the
   ``robust`` objective, their sequential robust estimate.
 * ``trials`` (:class:`TrialRow`): every trial of every candidate, with the phase that lost the object.
@@ -28,10 +29,11 @@ tables. The tables (schema version 5, ``meta.schema_version``):
   to the world (:mod:`grasprefine.fidelity.views`).
 
 An object's rows are committed together, so a run killed at any moment holds whole objects only; a resumed
-run skips the objects already present. A database of version 3 or 4 is upgraded in place, in one transaction,
-when it is opened (:data:`RENAMED_IN_4`, :data:`ADDED_IN_5`); a version-3 one keeps its looser columns, which
-let the rectangles, the refinements' scores and counts, and the single-column keys be NULL (grasprefine writes
-no NULL there), and the trials of an upgraded one have no ``lost_in`` (NULL: not recorded then).
+run skips the objects already present. A database of version 3, 4 or 5 is upgraded in place, in one
+transaction, when it is opened (:data:`RENAMED_IN_4`, :data:`ADDED`); a version-3 one keeps its looser columns,
+which let the rectangles, the refinements' scores and counts, and the single-column keys be NULL (grasprefine
+writes no NULL there); the trials of one older than 5 have no ``lost_in`` and the objects of one older than 6 no
+``seconds_judge`` (NULL: not recorded then).
 """
 
 from __future__ import annotations
@@ -54,9 +56,9 @@ from grasprefine.types import GraspRect, SearchCounts
 if TYPE_CHECKING:
     from grasprefine.agents.base import RefinementResult
 
-SCHEMA_VERSION = 5
+SCHEMA_VERSION = 6
 
-UPGRADABLE_VERSIONS = (3, 4)
+UPGRADABLE_VERSIONS = (3, 4, 5)
 """The older schema versions an open upgrades in place to :data:`SCHEMA_VERSION`."""
 
 RENAMED_IN_4 = {
@@ -66,8 +68,11 @@ RENAMED_IN_4 = {
 }
 """The columns schema version 4 renamed, by table: version 3's name → version 4's."""
 
-ADDED_IN_5 = {"trials": ("lost_in",), "verification_trials": ("lost_in",)}
-"""The columns schema version 5 added, by table (nullable: NULL in the rows of an upgraded database)."""
+ADDED = {
+    5: {"trials": ("lost_in",), "verification_trials": ("lost_in",)},
+    6: {"objects": ("seconds_judge",)},
+}
+"""The columns each schema version added, by table (nullable: NULL in the rows of an upgraded database)."""
 
 START = "start"
 """The grasp kind of the failed candidate the refiners started from."""
@@ -83,7 +88,15 @@ def refined_kind(refiner: str) -> str:
     return f"{REFINED}:{refiner}"
 
 
-TIMING_COLUMNS = {"seconds_setup", "seconds_label", "seconds_trials", "seconds_refine", "finished_at", "wall_s"}
+TIMING_COLUMNS = {
+    "seconds_setup",
+    "seconds_label",
+    "seconds_trials",
+    "seconds_judge",
+    "seconds_refine",
+    "finished_at",
+    "wall_s",
+}
 """Columns that measure time and differ between otherwise identical runs."""
 
 RECT_FIELDS = ("x", "y", "theta", "w")
@@ -263,7 +276,9 @@ class ObjectRow(Row):
         reason: the error, exclusion or no-candidate reason ("" without one).
         min_width_m: narrowest top-view width, metres (None on error).
         candidates: how many candidates the labeller proposed.
-        seconds_setup, seconds_label, seconds_trials, seconds_refine: wall time of each stage, seconds (None: the
+        seconds_setup, seconds_label, seconds_trials, seconds_judge, seconds_refine: wall time of each stage
+            (``seconds_judge``: the objective's own judging of the candidates beyond their N trials, e.g. the
+            robust estimates; None under ``paper`` and in databases older than schema version 6), seconds (None: the
             stage did not run).
         image_png: the overhead RGB image, PNG bytes (None on error).
         finished_at: when the object was stored, ISO 8601 in UTC.
@@ -281,6 +296,7 @@ class ObjectRow(Row):
     seconds_setup: float | None
     seconds_label: float | None
     seconds_trials: float | None
+    seconds_judge: float | None
     seconds_refine: float | None
     image_png: bytes | None
     finished_at: str
@@ -577,7 +593,7 @@ class ObjectRecord:
         object_class: the candidate-evaluation class.
         reason: error, exclusion or no-candidate reason.
         min_width_m: narrowest top-view width, metres (None on error).
-        seconds: stage timings (``setup``, ``label``, ``trials``, ``refine``), seconds.
+        seconds: stage timings (``setup``, ``label``, ``trials``, ``judge``, ``refine``), seconds.
         image_png: the overhead RGB image as PNG bytes (None on error).
         candidates, trials, refinements, refinement_errors, verification_trials: the object's rows.
     """
@@ -608,6 +624,7 @@ class ObjectRecord:
             s.get("setup"),
             s.get("label"),
             s.get("trials"),
+            s.get("judge"),
             s.get("refine"),
             self.image_png,
             datetime.now(UTC).isoformat(timespec="seconds"),
@@ -653,7 +670,8 @@ def check_results_file(path: Path) -> bool:
     if version is None:
         raise ResultsFileError(f"{path}: not a grasprefine results database (its tables: {', '.join(tables)})")
     if version[0] not in {str(v) for v in (SCHEMA_VERSION, *UPGRADABLE_VERSIONS)}:
-        upgrades = " and ".join(map(str, UPGRADABLE_VERSIONS))
+        *earlier, last = map(str, UPGRADABLE_VERSIONS)
+        upgrades = f"{', '.join(earlier)} and {last}" if earlier else last
         raise ResultsFileError(
             f"{path}: results schema version {version[0]}, this grasprefine reads {SCHEMA_VERSION} "
             f"(and upgrades {upgrades})"
@@ -664,14 +682,14 @@ def check_results_file(path: Path) -> bool:
 def _upgrade(db: sqlite3.Connection, version: int) -> None:
     """Version ``version`` → :data:`SCHEMA_VERSION` inside the caller's transaction. From 3: the renamed columns
     (:data:`RENAMED_IN_4`; a table that lacks one, made before it existed, is created whole), ``transfer.grasp``
-    ``best`` → :data:`REFINED`. From 4 (and 3): the added columns (:data:`ADDED_IN_5`)."""
+    ``best`` → :data:`REFINED`. From every older version: the columns added since (:data:`ADDED`)."""
     if version == 3:
         for table, renamed in RENAMED_IN_4.items():
             present = {row[1] for row in db.execute(f"PRAGMA table_info({table})")}
             for old, new in renamed.items():
                 if old in present:
                     db.execute(f"ALTER TABLE {table} RENAME COLUMN {old} TO {new}")
-    for table, added in ADDED_IN_5.items():
+    for table, added in (item for since, tables in ADDED.items() if since > version for item in tables.items()):
         present = {row[1] for row in db.execute(f"PRAGMA table_info({table})")}
         by_name = {c.name: c for row_type in TABLES if row_type.table == table for c in columns(row_type)}
         for name in added:

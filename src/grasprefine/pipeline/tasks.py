@@ -61,7 +61,7 @@ def _process(position: int, name: str, config: RunConfig) -> ObjectRecord:
         object_class=evaluation.object_class,
         reason=evaluation.reason,
         min_width_m=None if sim is None else float(sim.min_width_m),
-        seconds=dict(evaluation.seconds),
+        seconds=_stage_seconds(evaluation.seconds, objective),
         image_png=None if sim is None else _png(sim.image.rgb),
     )
     _add_candidates(record, evaluation, objective)
@@ -71,6 +71,15 @@ def _process(position: int, name: str, config: RunConfig) -> ObjectRecord:
         _refine(record, sim, evaluation, start_index, config, objective)
         record.seconds["refine"] = time.perf_counter() - started
     return record
+
+
+def _stage_seconds(seconds: dict[str, float], objective: Objective) -> dict[str, float]:
+    """The evaluation's stage timings as the store names them: the objective's own judging of the candidates
+    (under its name, e.g. ``robust``) as ``judge``."""
+    stages = dict(seconds)
+    if objective.name in stages:
+        stages["judge"] = stages.pop(objective.name)
+    return stages
 
 
 def _png(rgb: np.ndarray) -> bytes:

@@ -378,14 +378,22 @@ class RunSummary:
         return Table(["object", "refiner", "reason"], rows)
 
     def stage_table(self) -> Table:
-        """Total time per stage, summed over objects (CPU-side wall time of the workers)."""
+        """Total time per stage, summed over objects (CPU-side wall time of the workers); the objective's own
+        judging of the candidates says so where no object recorded it."""
         stages = [
             ("setup (load, settle, render)", "seconds_setup"),
             ("label", "seconds_label"),
             ("candidate trials", "seconds_trials"),
+            ("candidates judged by the objective beyond their trials (robust: their estimates)", "seconds_judge"),
             ("refinement + verification", "seconds_refine"),
         ]
-        rows = [[name, sum(getattr(o, key) or 0.0 for o in self.objects)] for name, key in stages]
+        rows: list[list[Any]] = []
+        for name, key in stages:
+            recorded = [getattr(o, key) for o in self.objects if getattr(o, key) is not None]
+            if key == "seconds_judge" and not recorded:
+                rows.append([name, "not recorded (the paper objective, or a run older than schema version 6)"])
+            else:
+                rows.append([name, sum(recorded)])
         return Table(["stage", "seconds (summed over objects)"], rows)
 
     def to_dict(self) -> dict[str, Any]:
