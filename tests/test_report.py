@@ -6,6 +6,7 @@ The run is written directly into a results database (no simulation), so every nu
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -108,10 +109,17 @@ def test_a_table_of_records_keeps_each_header_beside_its_value_and_refuses_ragge
         Table.of([{"refiner": "cem", "rescued": "2/4"}, {"refiner": "learned"}])
 
 
-def test_the_stage_table_says_where_no_object_recorded_the_objectives_judging(run_folder):
-    stages = dict(RunSummary.read(run_folder).stage_table().rows)
-    assert stages["candidates judged by the objective beyond their trials (robust: their estimates)"] == (
+def test_the_stage_table_says_where_objects_did_not_record_the_objectives_judging(run_folder):
+    judging = "candidates judged by the objective beyond their trials (robust: their estimates)"
+    summary = RunSummary.read(run_folder)
+    assert dict(summary.stage_table().rows)[judging] == (
         "not recorded (the paper objective, or a run older than schema version 6)"
+    )
+    timed = [dataclasses.replace(o, seconds_trials=1.0, seconds_judge=10.0) for o in summary.objects]
+    resumed = [*timed[:-1], dataclasses.replace(timed[-1], seconds_judge=None)]  # one object from before the upgrade
+    assert dict(dataclasses.replace(summary, objects=timed).stage_table().rows)[judging] == 10.0 * len(timed)
+    assert dict(dataclasses.replace(summary, objects=resumed).stage_table().rows)[judging] == (
+        f"{10 * (len(timed) - 1)} (1 object from before schema version 6 not timed)"
     )
 
 

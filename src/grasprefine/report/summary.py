@@ -390,8 +390,15 @@ class RunSummary:
         rows: list[list[Any]] = []
         for name, key in stages:
             recorded = [getattr(o, key) for o in self.objects if getattr(o, key) is not None]
-            if key == "seconds_judge" and not recorded:
+            if key != "seconds_judge":
+                rows.append([name, sum(recorded)])
+                continue
+            missing = sum(o.seconds_judge is None and o.seconds_trials is not None for o in self.objects)
+            if not recorded:
                 rows.append([name, "not recorded (the paper objective, or a run older than schema version 6)"])
+            elif missing:  # a run resumed across the upgrade
+                objects = f"{missing} object{'s' * (missing != 1)}"
+                rows.append([name, f"{cell(sum(recorded))} ({objects} from before schema version 6 not timed)"])
             else:
                 rows.append([name, sum(recorded)])
         return Table(["stage", "seconds (summed over objects)"], rows)
