@@ -243,7 +243,7 @@ def test_robust_run_stores_candidate_estimates_and_the_robust_verification(tmp_p
     assert candidates and all(1 <= c.robust_samples <= 10 and c.robust_p is not None for c in candidates)
     assert evaluated.seconds_judge > 0  # the robust estimates, beyond the candidates' 3 trials, timed and reported
     stages = dict(summary.stage_table().rows)
-    assert stages["candidates judged by the objective beyond their trials (robust: their estimates)"] == pytest.approx(
+    assert stages["the objective's judging of the candidates (robust: their estimates)"] == pytest.approx(
         evaluated.seconds_judge
     )
     for row in refinements:

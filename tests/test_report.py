@@ -110,11 +110,12 @@ def test_a_table_of_records_keeps_each_header_beside_its_value_and_refuses_ragge
 
 
 def test_the_stage_table_says_where_objects_did_not_record_the_objectives_judging(run_folder):
-    judging = "candidates judged by the objective beyond their trials (robust: their estimates)"
+    judging = "the objective's judging of the candidates (robust: their estimates)"
     summary = RunSummary.read(run_folder)
-    assert dict(summary.stage_table().rows)[judging] == (
-        "not recorded (the paper objective, or a run older than schema version 6)"
-    )
+    assert summary.objective == "paper"
+    assert dict(summary.stage_table().rows)[judging] == "none: the paper objective judges by the trials alone"
+    robust = dataclasses.replace(summary, config=dataclasses.replace(summary.config, objective="robust", budget=1000))
+    assert dict(robust.stage_table().rows)[judging] == "not recorded: a run older than schema version 6"
     timed = [dataclasses.replace(o, seconds_trials=1.0, seconds_judge=10.0) for o in summary.objects]
     resumed = [*timed[:-1], dataclasses.replace(timed[-1], seconds_judge=None)]  # one object from before the upgrade
     assert dict(dataclasses.replace(summary, objects=timed).stage_table().rows)[judging] == 10.0 * len(timed)

@@ -409,9 +409,10 @@ def test_a_version_4_database_gains_the_phase_column_and_keeps_its_trials(tmp_pa
     store.db.execute(TrialRow.insert_sql(), trial.to_sql())
     store.db.commit()
     store.close()
-    with sqlite3.connect(path) as db:  # as version 4 made it: trials without lost_in
+    with sqlite3.connect(path) as db:  # as version 4 made it: trials without lost_in, objects without seconds_judge
         for table in ("trials", "verification_trials"):
             db.execute(f"ALTER TABLE {table} DROP COLUMN lost_in")
+        db.execute("ALTER TABLE objects DROP COLUMN seconds_judge")
         db.execute("UPDATE meta SET value = '4' WHERE key = 'schema_version'")
     db.close()
     assert check_results_file(path)
@@ -420,6 +421,7 @@ def test_a_version_4_database_gains_the_phase_column_and_keeps_its_trials(tmp_pa
     assert upgraded.read(TrialRow) == [dataclasses.replace(trial, lost_in=None)]  # not recorded before version 5
     columns = [row[1] for row in upgraded.db.execute("PRAGMA table_info(verification_trials)")]
     assert columns[-1] == "lost_in"
+    assert [row[1] for row in upgraded.db.execute("PRAGMA table_info(objects)")][-1] == "seconds_judge"
     upgraded.close()
 
 

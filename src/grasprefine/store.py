@@ -276,10 +276,10 @@ class ObjectRow(Row):
         reason: the error, exclusion or no-candidate reason ("" without one).
         min_width_m: narrowest top-view width, metres (None on error).
         candidates: how many candidates the labeller proposed.
-        seconds_setup, seconds_label, seconds_trials, seconds_judge, seconds_refine: wall time of each stage
-            (``seconds_judge``: the objective's own judging of the candidates beyond their N trials, e.g. the
-            robust estimates; None under ``paper`` and in databases older than schema version 6), seconds (None: the
-            stage did not run).
+        seconds_setup, seconds_label, seconds_trials, seconds_judge, seconds_refine: wall time of each stage,
+            seconds (None: the stage did not run). ``seconds_judge`` is the objective's own judging of the
+            candidates beyond their N trials, e.g. the robust estimates: None under ``paper``, and in the rows of a
+            database older than schema version 6.
         image_png: the overhead RGB image, PNG bytes (None on error).
         finished_at: when the object was stored, ISO 8601 in UTC.
     """
@@ -633,7 +633,7 @@ class ObjectRecord:
 
 class ResultsFileError(ValueError):
     """A results database that cannot be used: not an SQLite database, damaged, not grasprefine's, of another
-    schema version, or of the upgradable one and not writable. The message starts with the file's path."""
+    schema version, or of an upgradable one and not writable. The message starts with the file's path."""
 
 
 def check_results_file(path: Path) -> bool:

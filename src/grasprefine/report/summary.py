@@ -384,7 +384,7 @@ class RunSummary:
             ("setup (load, settle, render)", "seconds_setup"),
             ("label", "seconds_label"),
             ("candidate trials", "seconds_trials"),
-            ("candidates judged by the objective beyond their trials (robust: their estimates)", "seconds_judge"),
+            ("the objective's judging of the candidates (robust: their estimates)", "seconds_judge"),
             ("refinement + verification", "seconds_refine"),
         ]
         rows: list[list[Any]] = []
@@ -394,8 +394,10 @@ class RunSummary:
                 rows.append([name, sum(recorded)])
                 continue
             missing = sum(o.seconds_judge is None and o.seconds_trials is not None for o in self.objects)
-            if not recorded:
-                rows.append([name, "not recorded (the paper objective, or a run older than schema version 6)"])
+            if not recorded and self.objective == "paper":
+                rows.append([name, "none: the paper objective judges by the trials alone"])
+            elif not recorded:
+                rows.append([name, "not recorded: a run older than schema version 6"])
             elif missing:  # a run resumed across the upgrade
                 objects = f"{missing} object{'s' * (missing != 1)}"
                 rows.append([name, f"{cell(sum(recorded))} ({objects} from before schema version 6 not timed)"])
