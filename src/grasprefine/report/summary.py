@@ -387,23 +387,26 @@ class RunSummary:
             ("the objective's judging of the candidates (robust: their estimates)", "seconds_judge"),
             ("refinement + verification", "seconds_refine"),
         ]
-        rows: list[list[Any]] = []
-        for name, key in stages:
-            recorded = [getattr(o, key) for o in self.objects if getattr(o, key) is not None]
-            if key != "seconds_judge":
-                rows.append([name, sum(recorded)])
-                continue
-            missing = sum(o.seconds_judge is None and o.seconds_trials is not None for o in self.objects)
-            if not recorded and self.objective == "paper":
-                rows.append([name, "none: the paper objective judges by the trials alone"])
-            elif not recorded:
-                rows.append([name, "not recorded: a run older than schema version 6"])
-            elif missing:  # a run resumed across the upgrade
-                objects = f"{missing} object{'s' * (missing != 1)}"
-                rows.append([name, f"{cell(sum(recorded))} ({objects} from before schema version 6 not timed)"])
-            else:
-                rows.append([name, sum(recorded)])
+
+        def total(key: str) -> float:
+            return sum(getattr(o, key) or 0.0 for o in self.objects)
+
+        rows = [[name, self._judging_seconds() if key == "seconds_judge" else total(key)] for name, key in stages]
         return Table(["stage", "seconds (summed over objects)"], rows)
+
+    def _judging_seconds(self) -> Any:
+        """The stage table's cell of the objective's judging: its total over the objects, seconds; where no
+        object recorded it, why; in a run resumed across schema version 6, how many objects it leaves out."""
+        recorded = [o.seconds_judge for o in self.objects if o.seconds_judge is not None]
+        if not recorded:
+            if self.objective == "paper":
+                return "none: the paper objective judges by the trials alone"
+            return "not recorded: a run older than schema version 6"
+        missing = sum(o.seconds_judge is None and o.seconds_trials is not None for o in self.objects)
+        if not missing:
+            return sum(recorded)
+        objects = f"{missing} object{'s' * (missing != 1)}"
+        return f"{cell(sum(recorded))} ({objects} from before schema version 6 not timed)"
 
     def to_dict(self) -> dict[str, Any]:
         """The report's tables as ``{name: [{header: cell text}]}`` (keys: objects, rescued, refiners,
