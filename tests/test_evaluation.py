@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import json
+from types import SimpleNamespace
 
 import pytest
 from typer.testing import CliRunner
 
 from grasprefine.cli import app
-from grasprefine.evaluation import ObjectClass, evaluate_object, label_simulator_image
+from grasprefine.evaluation import ObjectClass, evaluate_object, judging_order, label_simulator_image
 from grasprefine.objects import ObjectConfig
 from grasprefine.sim import GraspSimulator, GripperConfig, SimConfig
 
@@ -19,6 +20,15 @@ def test_best_geometric_candidate_succeeds_on_simple_shapes(spec):
     assert evaluation.object_class is ObjectClass.GRASPABLE
     best = evaluation.results[evaluation.best_index]
     assert best.success and best.score > 0.9
+
+
+def test_judging_order_puts_the_candidates_that_succeeded_in_every_trial_first_then_by_score():
+    def result(success: bool, score: float) -> SimpleNamespace:
+        return SimpleNamespace(success=success, score=score)
+
+    results = [result(False, 0.9), result(True, 0.5), result(True, 0.8), result(False, -0.2), result(True, 0.8)]
+    assert judging_order(results) == [2, 4, 1, 0, 3]  # ties keep the labeller's order
+    assert judging_order([]) == []
 
 
 def test_labeller_reads_depth_not_the_ground_truth_mask():

@@ -16,7 +16,7 @@ from grasprefine.agents import REFINERS, DQNConfig, make_refiner, run_refiner
 from grasprefine.agents.learned import ObjectiveMismatchWarning
 from grasprefine.cli import app
 from grasprefine.envs import DEFAULT_OBJECT, DEFAULT_START
-from grasprefine.evaluation import ObjectClass, evaluate_object
+from grasprefine.evaluation import ObjectClass, evaluate_object, judging_order
 from grasprefine.objectives import OBJECTIVES, PaperObjective, RobustObjective, make_objective
 from grasprefine.objectives.centre import centre
 from grasprefine.objectives.robust import (
@@ -28,7 +28,7 @@ from grasprefine.objectives.robust import (
 )
 from grasprefine.pipeline import RunConfig, load_config, open_run, run_experiment
 from grasprefine.refinement import BudgetExhaustedError, RefinementSession
-from grasprefine.report.summary import RunSummary
+from grasprefine.report import RunSummary, write_report
 from grasprefine.sim import GraspSimulator
 from grasprefine.store import CandidateRow, ObjectRow, RefinementRow, VerificationTrialRow
 from grasprefine.types import GraspRect
@@ -78,6 +78,10 @@ def test_paper_candidate_evaluation_stores_no_robust_estimate():
     payload = evaluation.to_dict()
     assert evaluation.judgements == () and all("robust" not in c for c in payload["candidates"])
     assert payload["objective"] == "paper"
+    # The paper objective judges by the N trials: judging until the first success changes nothing.
+    until, _, _ = evaluate_object("urdfs:0", workers=1, judge_every_candidate=False)
+    assert until.judgements == () and until.to_dict()["candidates"] == payload["candidates"]
+    assert until.object_class is evaluation.object_class
 
 
 def test_objectives_registry_names_every_objective():
@@ -259,6 +263,52 @@ def test_robust_candidate_evaluation_classifies_by_robust_success(bar):
     assert evaluation.object_class is (ObjectClass.GRASPABLE if graspable else ObjectClass.UNGRASPABLE_GEOMETRY)
     payload = evaluation.to_dict()
     assert payload["objective"] == "robust" and all("robust" in c for c in payload["candidates"])
+
+
+def test_judging_until_the_first_success_keeps_the_class_and_every_estimate_it_makes(bar):
+    objective = RobustObjective(SMALL)
+    every, _, _ = evaluate_object(DEFAULT_OBJECT, workers=1, objective=objective)
+    until, _, _ = evaluate_object(DEFAULT_OBJECT, workers=1, objective=objective, judge_every_candidate=False)
+    order = judging_order(every.results)
+    first = next(k for k, i in enumerate(order) if every.judgements[i].success)
+    assert first < len(order) - 1  # candidates are left after the first success: the rule has something to skip
+    judged = [i for i, judgement in enumerate(until.judgements) if judgement is not None]
+    assert sorted(judged) == sorted(order[: first + 1])
+    assert [until.judgements[i].to_dict() for i in judged] == [every.judgements[i].to_dict() for i in judged]
+    assert until.object_class is every.object_class is ObjectClass.GRASPABLE
+    assert until.best_index == order[first]
+    payload = until.to_dict()["candidates"]
+    assert [i for i, c in enumerate(payload) if "robust" in c] == judged
+
+
+def test_a_run_that_refines_the_ungraspable_judges_candidates_until_the_first_success(tmp_path):
+    robust = {"max_samples": 10, "min_samples": 5, "verify_samples": 10, "centre_budget": 20, "centre_samples": 5}
+    settings = {"objects": 1, "sample_seed": 5, "refiners": ("cem",), "budget": 60, "objective": "robust"}
+    rows, lines = {}, {}
+    for every in (False, True):
+        config = load_config(None, **settings, robust=robust, judge_every_candidate=every)
+        assert config.judges_every_candidate is every
+        lines[every] = []
+        run_experiment(config, tmp_path / str(every), workers=1, echo=lines[every].append)
+        with open_run(tmp_path / str(every)) as run:
+            rows[every] = (run.store.read(ObjectRow), run.store.read(CandidateRow))
+    (until,), until_candidates = rows[False]
+    (every,), every_candidates = rows[True]
+    assert until.object_class == every.object_class == "graspable"
+    estimated = [c.idx for c in until_candidates if c.robust_p is not None]
+    assert len(estimated) == 1 < len(until_candidates)  # its first candidate in the N-trial order succeeded
+    (judged,) = estimated
+    assert until_candidates[judged] == every_candidates[judged]
+    assert all(c.robust_samples is None for c in until_candidates if c.idx != judged)
+    assert all(c.success == e.success for c, e in zip(until_candidates, every_candidates, strict=True))
+    assert any(f"judged until the first success: 1 of {len(until_candidates)}" in line for line in lines[False])
+    left = len(until_candidates) - 1
+    assert RunSummary.read(tmp_path / "False").unjudged_candidates == left
+    assert RunSummary.read(tmp_path / "True").unjudged_candidates == 0
+    note = f"{left:,} candidates after a success were left without an estimate"
+    assert note in write_report(tmp_path / "False")[0].read_text()
+    assert "until one succeeded" not in write_report(tmp_path / "True")[0].read_text()
+    assert load_config(None, **settings, robust=robust, refine="failed").judges_every_candidate  # draws among all
 
 
 def test_grasp_cli_reports_robust_success():

@@ -10,7 +10,11 @@ Classes (the bookkeeping of the paper's §II-B and §IV):
 
 The class follows the objective's judgements (:meth:`~grasprefine.objectives.Objective.judge_candidates`).
 Under the ``robust`` objective every candidate gets its sequential robust estimate (samples ``0 …``, seeded by
-the run's seed), and the class follows the robust successes. The N-trial results are kept under every objective:
+the run's seed), and the class follows the robust successes. Where only the class is wanted
+(``judge_every_candidate=False``), the candidates are judged one by one in the order of their N-trial results
+(:func:`judging_order`) until one succeeds: each estimate draws its own samples, whatever was judged before
+it, so the class and every estimate made are those of judging all, and the candidates after the first success
+keep no judgement. The N-trial results are kept under every objective:
 they cost 3 trials per candidate against 10–50 samples, and they are what the candidates and trials tables
 hold under both objectives. They are not a prefix of the robust samples (those perturb the object, its
 material and the execution far more than the paper's ±1 mm, ±1°, ±10 % trials), so the two are reported side
@@ -20,6 +24,7 @@ by side, never merged.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
@@ -55,7 +60,8 @@ class ObjectEvaluation:
             judges by more than the N trials, e.g. ``robust``), seconds.
         objective: the name of the objective the class follows.
         judgements: the objective's judgement of each candidate, same order, when it judges by more than the
-            N trials (``robust``: the robust estimates); empty when it judges by them (``paper``).
+            N trials (``robust``: the robust estimates); empty when it judges by them (``paper``). None for a
+            candidate left unjudged because an earlier one in :func:`judging_order` succeeded.
     """
 
     object: str
@@ -65,20 +71,22 @@ class ObjectEvaluation:
     results: tuple[GraspResult, ...] = ()
     seconds: dict[str, float] = field(default_factory=dict)
     objective: str = PaperObjective.name
-    judgements: tuple[Judgement, ...] = ()
+    judgements: tuple[Judgement | None, ...] = ()
 
     @property
-    def judged(self) -> tuple[Judgement, ...]:
-        """Per candidate, what the objective judges it by: its judgement, or the N-trial result."""
+    def judged(self) -> tuple[Judgement | None, ...]:
+        """Per candidate, what the objective judges it by: its judgement (None: not judged), or the N-trial
+        result."""
         return self.judgements or self.results
 
     @property
     def best_index(self) -> int | None:
-        """Index of the highest-scoring candidate under the objective (None without candidates)."""
+        """Index of the highest-scoring judged candidate under the objective (None without candidates)."""
         judged = self.judged
-        if not judged:
+        indices = [i for i, judgement in enumerate(judged) if judgement is not None]
+        if not indices:
             return None
-        return max(range(len(judged)), key=lambda i: judged[i].score)
+        return max(indices, key=lambda i: judged[i].score)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary; each candidate's judgement, when the objective judges by more than the N
@@ -94,7 +102,8 @@ class ObjectEvaluation:
             for c, r in zip(self.candidates, self.results, strict=True)
         ]
         for entry, judgement in zip(candidates, self.judgements, strict=False):
-            entry[self.objective] = judgement.to_dict()
+            if judgement is not None:
+                entry[self.objective] = judgement.to_dict()
         return {
             "object": self.object,
             "class": str(self.object_class),
@@ -122,10 +131,13 @@ def evaluate_object(
     labeler_config: LabelerConfig | None = None,
     object_config: ObjectConfig | None = None,
     objective: Objective | None = None,
+    judge_every_candidate: bool = True,
 ) -> tuple[ObjectEvaluation, Engine | None, LabelResult | None]:
     """Render, label and evaluate every candidate of ``spec`` in the engine ``sim_config.engine``, try each
     ``trials`` times, and classify the object under ``objective`` (default: the paper's, with ``trials``);
-    never raises for a bad object.
+    never raises for a bad object. With ``judge_every_candidate=False`` the objective judges the candidates
+    in :func:`judging_order` until one succeeds (the same class, for a fraction of the cost where the first
+    candidates succeed).
 
     Returns:
         The evaluation, and the engine and label result (None where the object failed before them) for
@@ -151,11 +163,16 @@ def evaluate_object(
     results = sim.evaluate_many([c.rect for c in labels.candidates], trials=trials, seed=seed, workers=workers)
     seconds["trials"] = time.perf_counter() - started
     started = time.perf_counter()
-    judgements = objective.judge_candidates(TrialContext(sim, seed, workers), results)
+    context = TrialContext(sim, seed, workers)
+    if judge_every_candidate:
+        judgements: tuple[Judgement | None, ...] = objective.judge_candidates(context, results)
+    else:
+        judgements = _judge_until_success(objective, context, results)
     if judgements:
         seconds[objective.name] = time.perf_counter() - started
     judged = judgements or results
-    object_class = ObjectClass.GRASPABLE if any(r.success for r in judged) else ObjectClass.UNGRASPABLE_GEOMETRY
+    succeeded = any(r is not None and r.success for r in judged)
+    object_class = ObjectClass.GRASPABLE if succeeded else ObjectClass.UNGRASPABLE_GEOMETRY
     candidates = tuple(labels.candidates)
     # The paper's "no candidates" stays visible when the fallback stood in for the published checks.
     reason = "" if labels.has_strict_candidates else f"fallback candidates only ({labels.reason})"
@@ -163,3 +180,25 @@ def evaluate_object(
         spec, object_class, reason, candidates, tuple(results), seconds, objective.name, judgements
     )
     return evaluation, sim, labels
+
+
+def judging_order(results: Sequence[GraspResult]) -> list[int]:
+    """Candidate indices, the likeliest to succeed under any objective first: those that succeeded in all N
+    trials, then by their mean trial score (highest first), then in the labeller's order."""
+    return sorted(range(len(results)), key=lambda i: (not results[i].success, -results[i].score))
+
+
+def _judge_until_success(
+    objective: Objective, context: TrialContext, results: Sequence[GraspResult]
+) -> tuple[Judgement | None, ...]:
+    """The objective's judgements of the candidates in :func:`judging_order`, up to and including the first
+    success; None for the candidates after it; empty when the objective judges by the N trials."""
+    judgements: list[Judgement | None] = [None] * len(results)
+    for index in judging_order(results):
+        judged = objective.judge_candidates(context, [results[index]])
+        if not judged:
+            return ()
+        judgements[index] = judged[0]
+        if judged[0].success:
+            break
+    return tuple(judgements)

@@ -56,6 +56,14 @@ def run(
     refine: setting(
         str, f"Objects to refine: {', '.join(RefineMode)} ({RefineMode.UNGRASPABLE} is the paper's)", DEFAULTS.refine
     ) = None,
+    judge_every_candidate: Annotated[
+        bool | None,
+        typer.Option(
+            "--judge-every-candidate/--judge-until-success",
+            help="Under the robust objective, estimate every candidate, or an object's candidates until one "
+            "succeeds (the same classes; the default where the run refines the ungraspable only).",
+        ),
+    ] = None,
     trials: setting(
         int,
         "Trials per grasp (candidates; under the paper objective also refinement and verification)",
@@ -109,6 +117,7 @@ def run(
         objects=objects,
         sample_seed=sample_seed,
         refine=refine,
+        judge_every_candidate=judge_every_candidate,
         trials=trials,
         budget=budget,
         seed=seed,

@@ -81,6 +81,12 @@ class RunConfig:
             ``learned``).
         refine: a :class:`RefineMode` value: ``ungraspable`` (the paper: objects whose candidates all fail) or
             ``failed`` (also objects with at least one failed candidate; exercises the refiners on easy datasets).
+        judge_every_candidate: under an objective that judges by more than the N trials (``robust``), judge
+            every candidate of every object. Otherwise a run that refines the ``ungraspable`` objects only judges
+            an object's candidates until one succeeds (:func:`~grasprefine.evaluation.judging_order`): the same
+            classes and refinements, for about a third of the judging on the 300-object run; the candidates
+            after the first success keep their N trials but no estimate. ``failed`` judges every candidate
+            (it draws its start among all the failed ones).
         trials: trials per grasp (N), for candidates, refinement and verification.
         seed: the run's seed: trial perturbations, the choice of the failed candidate, the refiners' randomness.
         budget: simulated trials per refinement (cache hits free); None: the objective's
@@ -102,6 +108,7 @@ class RunConfig:
     sample_seed: int = 0
     refiners: tuple[str, ...] | None = None
     refine: str = RefineMode.UNGRASPABLE.value
+    judge_every_candidate: bool = False
     trials: int = TRIALS
     seed: int = 0
     budget: int | None = None
@@ -147,6 +154,12 @@ class RunConfig:
     def make_objective(self) -> Objective:
         """The run's objective, built from its settings (N, the stop score and its own table)."""
         return make_objective(self.objective, self.objective_settings.get(self.objective), self.trials, self.stop_score)
+
+    @property
+    def judges_every_candidate(self) -> bool:
+        """Whether every candidate is judged (:attr:`judge_every_candidate`, or a run that refines the failed
+        candidates of graspable objects too), or only until an object's first success."""
+        return self.judge_every_candidate or self.refine == RefineMode.FAILED
 
     @property
     def robust(self) -> RobustConfig:

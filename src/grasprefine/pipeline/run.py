@@ -52,6 +52,8 @@ def summary_line(record: ObjectRecord) -> str:
         robust = [c.robust_p for c in record.candidates if c.robust_p is not None]
         if robust:  # the robust objective classifies by robust success, not by the N trials
             line += f" in all N trials, best robust success p = {max(robust):.2f}"
+            if len(robust) < len(record.candidates):
+                line += f" (judged until the first success: {len(robust)} of {len(record.candidates)})"
     for r in record.refinements:
         verdict = "verified success" if r.verified_success else "no verified success"
         first = "never" if r.trials_to_first_success is None else f"after {r.trials_to_first_success}"

@@ -54,6 +54,7 @@ def _process(position: int, name: str, config: RunConfig) -> ObjectRecord:
         sim_config=config.sim,
         labeler_config=config.labeler,
         objective=objective,
+        judge_every_candidate=config.judges_every_candidate,
     )
     record = ObjectRecord(
         name=name,
@@ -128,7 +129,7 @@ def _start_candidate(evaluation: ObjectEvaluation, config: RunConfig, name: str)
     eligible = evaluation.object_class is ObjectClass.UNGRASPABLE_GEOMETRY or (
         config.refine == RefineMode.FAILED and evaluation.object_class is ObjectClass.GRASPABLE
     )
-    failed = [i for i, result in enumerate(evaluation.judged) if not result.success]
+    failed = [i for i, result in enumerate(evaluation.judged) if result is not None and not result.success]
     if not eligible or not failed:
         return None
     return failed[int(object_rng(config, name, 0).integers(len(failed)))]

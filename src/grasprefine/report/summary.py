@@ -94,6 +94,13 @@ def fallback_only(candidates: list[CandidateRow]) -> frozenset[str]:
     return frozenset(name for name, kinds in provenances.items() if kinds == {FALLBACK})
 
 
+def left_unjudged(candidates: list[CandidateRow]) -> int:
+    """Candidates without an estimate of the objective's own in objects where some candidate has one: those a
+    run judging until the first success (``RunConfig.judge_every_candidate`` off) did not need."""
+    estimated = {c.object for c in candidates if c.robust_samples is not None}
+    return sum(c.object in estimated and c.robust_samples is None for c in candidates)
+
+
 def rate(successes: int, total: int) -> str:
     """``"S/T = P % [low, high]"`` with the 95 % Wilson interval, or "0/0" without a denominator."""
     if total == 0:
@@ -118,6 +125,9 @@ class RunSummary:
     versions: dict[str, str] | None = None
     """The versions of grasprefine and the libraries that move its numbers when the run started
     (:mod:`grasprefine.versions`); None for a run made before they were recorded."""
+    unjudged_candidates: int = 0
+    """Candidates left without the objective's estimate because an earlier one of their object succeeded
+    (:func:`left_unjudged`)."""
 
     @staticmethod
     def load(run: Run) -> RunSummary:
@@ -130,8 +140,9 @@ class RunSummary:
             run.config,
             store.read(RobustnessRow),
             store.read(TransferRow),
-            fallback_only(store.read(CandidateRow)),
+            fallback_only(candidates := store.read(CandidateRow)),
             None if (recorded := store.meta("versions")) is None else json.loads(recorded),
+            left_unjudged(candidates),
         )
 
     @staticmethod

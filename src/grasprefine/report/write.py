@@ -77,6 +77,12 @@ def _sections(summary: RunSummary) -> list[_Section]:
         f"Each object's geometric candidates were judged by the objective ({judge.meaning}); an object is "
         "graspable by geometry when one of them succeeded."
     )
+    if summary.unjudged_candidates:
+        objects += (
+            " Each object's candidates were judged in the order of their N-trial results until one succeeded (the "
+            f"same classes as judging them all): {summary.unjudged_candidates:,} candidates after a success were "
+            "left without an estimate."
+        )
     rescued = (
         f"Refined: {refined}, from one failed candidate each, with a budget of {config.budget} simulated "
         f"{judge.budget_unit} (cache hits free); every refined grasp is verified afresh, on "
