@@ -146,6 +146,7 @@ class MajorityObjective:
         return f"{sum(t.success for t in judgement.trials)}/{len(judgement.trials)} trials"
 
     first_success: ClassVar[str] = "a grasp succeeding in most trials"
+    candidate_judging: ClassVar[str | None] = "a majority of their N trials"
     check_first_sample: ClassVar[int] = 0
     default_budget: ClassVar[int] = 300
     budget_unit: ClassVar[str] = "trials"

@@ -91,6 +91,8 @@ class Objective(Protocol):
         name: the registry name (``paper``, ``robust``).
         meaning: what success means, for reports (a phrase).
         first_success: what a search's first success is, for reports (a phrase).
+        candidate_judging: what it judges the labeller's candidates by beyond their N trials, for reports (a
+            phrase, e.g. ``their robust estimates``); None where it judges them by the N trials alone.
         check_first_sample: where ``grasprefine robustness`` numbers its uncertainty samples from on a run made
             under this objective: the first one no search or verification of it draws.
         default_budget: the budget (in ``budget_unit``) of a refinement that sets none (``grasprefine run``,
@@ -104,6 +106,7 @@ class Objective(Protocol):
     name: ClassVar[str]
     meaning: ClassVar[str]
     first_success: ClassVar[str]
+    candidate_judging: ClassVar[str | None]
     check_first_sample: ClassVar[int]
     default_budget: ClassVar[int]
     budget_unit: ClassVar[str]

@@ -109,6 +109,7 @@ class PaperObjective:
     name: ClassVar[str] = "paper"
     meaning: ClassVar[str] = "success in all N trials (the paper's test)"
     first_success: ClassVar[str] = "a grasp succeeding in all N trials"
+    candidate_judging: ClassVar[str | None] = None  # the N trials themselves
     check_first_sample: ClassVar[int] = 0  # it draws no uncertainty samples
     default_budget: ClassVar[int] = 9000
     """The paper's full DQN budget: 25 episodes × 120 steps × 3 trials."""

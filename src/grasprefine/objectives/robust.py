@@ -379,6 +379,7 @@ class RobustObjective:
     name: ClassVar[str] = "robust"
     meaning: ClassVar[str] = "robust success under the uncertainty model (docs/robust.md)"
     first_success: ClassVar[str] = "a robust success (on its confirmation samples)"
+    candidate_judging: ClassVar[str | None] = "their robust estimates"
     check_first_sample: ClassVar[int] = CHECK_FIRST_SAMPLE
     default_budget: ClassVar[int] = 1000
     """Uncertainty samples of a search (the centre phase and the verification come on top). At 1,000, CEM

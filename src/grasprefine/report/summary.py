@@ -410,8 +410,8 @@ class RunSummary:
         object recorded it, why; in a run resumed across schema version 6, how many objects it leaves out."""
         recorded = [o.seconds_judge for o in self.objects if o.seconds_judge is not None]
         if not recorded:
-            if self.objective == "paper":
-                return "none: the paper objective judges by the trials alone"
+            if self.config.make_objective().candidate_judging is None:
+                return f"none: the {self.objective} objective judges by the trials alone"
             return "not recorded: a run older than schema version 6"
         missing = sum(o.seconds_judge is None and o.seconds_trials is not None for o in self.objects)
         if not missing:
