@@ -5,8 +5,8 @@ process, back to back (which way goes first alternates from object to object): i
 the robust objective, once estimating every candidate and once estimating them in the order of their 3-trial
 results until one succeeds (``evaluate_object(judge_every_candidate=False)``, what ``grasprefine run`` does
 when it refines the ungraspable only). Only the judging is timed (``ObjectEvaluation.seconds["robust"]``). The
-two must give every object the same class and every estimate made the same value; the script says whether
-they did.
+two must give every object the same class, the second must estimate exactly the candidates up to the first
+success in that order, and every estimate made must be the same; the script says whether they did.
 
     python benchmarks/candidate_judging.py --objects 40 --workers 2
 
@@ -23,7 +23,7 @@ import statistics
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
-from grasprefine.evaluation import ObjectClass, ObjectEvaluation, evaluate_object
+from grasprefine.evaluation import ObjectClass, ObjectEvaluation, evaluate_object, judging_order
 from grasprefine.objectives import RobustObjective
 from grasprefine.sim import SimConfig
 
@@ -74,8 +74,11 @@ def judge_both_ways(index: int) -> Pair:
             judge_every_candidate=every,
         )
     every, until = evaluations[True], evaluations[False]
-    same_estimates = all(
-        u is None or u.to_dict() == e.to_dict() for e, u in zip(every.judgements, until.judgements, strict=False)
+    order = judging_order(every.results)
+    first = next((k for k, i in enumerate(order) if every.judgements[i].success), len(order) - 1)
+    judged = [i for i, u in enumerate(until.judgements) if u is not None]
+    same_estimates = sorted(judged) == sorted(order[: first + 1]) and all(
+        until.judgements[i].to_dict() == every.judgements[i].to_dict() for i in judged
     )
     return Pair(name, _judging(every), _judging(until), every.object_class is until.object_class, same_estimates)
 
@@ -125,7 +128,7 @@ def main() -> None:
     )
     print(f"- same class: {sum(p.same_class for p in pairs)}/{len(pairs)} objects")
     print(
-        "- every estimate made until the first success equal to judging all: "
+        "- the candidates up to the first success estimated, each equal to judging all: "
         f"{sum(p.same_estimates for p in pairs)}/{len(pairs)} objects"
     )
     classes = sorted({p.every.object_class for p in pairs})

@@ -437,6 +437,16 @@ def test_run_fallback_is_a_saved_setting(tmp_path):
     assert refused.exit_code == 2 and "other settings" in refused.output
 
 
+def test_run_judge_every_candidate_is_a_saved_setting(tmp_path):
+    args = ["run", "--out", str(tmp_path), "--objects", "1", "--refiners", "random", "--budget", "6", "--workers", "1"]
+    args += ["--world", "paper"]
+    result = runner.invoke(app, [*args, "--judge-every-candidate", "--json"])
+    assert result.exit_code in {0, 1}, result.output
+    assert json.loads((tmp_path / "config.json").read_text())["judge_every_candidate"] is True
+    refused = runner.invoke(app, [*args, "--judge-until-success"])
+    assert refused.exit_code == 2 and "judge_every_candidate" in refused.output
+
+
 def test_version_loads_no_command_and_none_of_their_libraries():
     code = (
         "import sys\n"

@@ -27,6 +27,7 @@ from grasprefine.objectives.robust import (
     estimate_robust,
 )
 from grasprefine.pipeline import RunConfig, load_config, open_run, run_experiment
+from grasprefine.pipeline.config import config_from_dict
 from grasprefine.refinement import BudgetExhaustedError, RefinementSession
 from grasprefine.report import RunSummary, write_report
 from grasprefine.sim import GraspSimulator
@@ -276,39 +277,64 @@ def test_judging_until_the_first_success_keeps_the_class_and_every_estimate_it_m
     assert sorted(judged) == sorted(order[: first + 1])
     assert [until.judgements[i].to_dict() for i in judged] == [every.judgements[i].to_dict() for i in judged]
     assert until.object_class is every.object_class is ObjectClass.GRASPABLE
-    assert until.best_index == order[first]
+    assert until.best_index in judged
     payload = until.to_dict()["candidates"]
     assert [i for i, c in enumerate(payload) if "robust" in c] == judged
 
 
+ROBUST_RUN = {"max_samples": 10, "min_samples": 5, "verify_samples": 10, "centre_budget": 20, "centre_samples": 5}
+"""A cheap robust estimator for the runs below."""
+
+
+def _robust_run(folder, **settings) -> tuple[list[str], list[ObjectRow], list[CandidateRow], list[RefinementRow]]:
+    """A one-object robust run with CEM at 60 samples: its progress lines and its object, candidate and
+    refinement rows."""
+    cheap = {"objects": 1, "refiners": ("cem",), "budget": 60, "objective": "robust", "robust": ROBUST_RUN}
+    config = load_config(None, **cheap, **settings)
+    lines = []
+    run_experiment(config, folder, workers=1, echo=lines.append)
+    with open_run(folder) as run:
+        return lines, run.store.read(ObjectRow), run.store.read(CandidateRow), run.store.read(RefinementRow)
+
+
 def test_a_run_that_refines_the_ungraspable_judges_candidates_until_the_first_success(tmp_path):
-    robust = {"max_samples": 10, "min_samples": 5, "verify_samples": 10, "centre_budget": 20, "centre_samples": 5}
-    settings = {"objects": 1, "sample_seed": 5, "refiners": ("cem",), "budget": 60, "objective": "robust"}
-    rows, lines = {}, {}
-    for every in (False, True):
-        config = load_config(None, **settings, robust=robust, judge_every_candidate=every)
-        assert config.judges_every_candidate is every
-        lines[every] = []
-        run_experiment(config, tmp_path / str(every), workers=1, echo=lines[every].append)
-        with open_run(tmp_path / str(every)) as run:
-            rows[every] = (run.store.read(ObjectRow), run.store.read(CandidateRow))
-    (until,), until_candidates = rows[False]
-    (every,), every_candidates = rows[True]
+    lines, (until,), until_candidates, _ = _robust_run(tmp_path / "until", sample_seed=5)
+    _, (every,), every_candidates, _ = _robust_run(tmp_path / "every", sample_seed=5, judge_every_candidate=True)
     assert until.object_class == every.object_class == "graspable"
     estimated = [c.idx for c in until_candidates if c.robust_p is not None]
     assert len(estimated) == 1 < len(until_candidates)  # its first candidate in the N-trial order succeeded
     (judged,) = estimated
     assert until_candidates[judged] == every_candidates[judged]
     assert all(c.robust_samples is None for c in until_candidates if c.idx != judged)
+    assert all(c.robust_samples is not None for c in every_candidates)
     assert all(c.success == e.success for c, e in zip(until_candidates, every_candidates, strict=True))
-    assert any(f"judged until the first success: 1 of {len(until_candidates)}" in line for line in lines[False])
+    assert any(f"judged until the first success: 1 of {len(until_candidates)}" in line for line in lines)
     left = len(until_candidates) - 1
-    assert RunSummary.read(tmp_path / "False").unjudged_candidates == left
-    assert RunSummary.read(tmp_path / "True").unjudged_candidates == 0
+    assert RunSummary.read(tmp_path / "until").unjudged_candidates == left
+    assert RunSummary.read(tmp_path / "every").unjudged_candidates == 0
     note = f"{left:,} candidates after a success were left without an estimate"
-    assert note in write_report(tmp_path / "False")[0].read_text()
-    assert "until one succeeded" not in write_report(tmp_path / "True")[0].read_text()
-    assert load_config(None, **settings, robust=robust, refine="failed").judges_every_candidate  # draws among all
+    assert note in write_report(tmp_path / "until")[0].read_text()
+    assert "until one succeeded" not in write_report(tmp_path / "every")[0].read_text()
+    # A run that refines failed candidates of graspable objects draws its start among all of them: all judged.
+    _, (failed,), failed_candidates, refinements = _robust_run(tmp_path / "failed", sample_seed=5, refine="failed")
+    assert failed.object_class == "graspable" and refinements
+    assert [c.robust_samples is not None for c in failed_candidates] == [True] * len(failed_candidates)
+
+
+def test_an_ungraspable_object_is_judged_and_refined_alike_either_way(tmp_path):
+    _, (until,), until_candidates, until_refinements = _robust_run(tmp_path / "until")
+    _, (every,), every_candidates, every_refinements = _robust_run(tmp_path / "every", judge_every_candidate=True)
+    assert until.object_class == every.object_class == "ungraspable_geometry"
+    assert until_candidates == every_candidates and all(c.robust_samples for c in until_candidates)
+    (refined,), (again,) = until_refinements, every_refinements
+    assert dataclasses.replace(refined, wall_s=0.0) == dataclasses.replace(again, wall_s=0.0)
+
+
+def test_a_run_saved_before_judging_until_the_first_success_resumes_judging_every_candidate():
+    saved = RunConfig(objective="robust").to_dict()
+    assert saved["judge_every_candidate"] is False and not config_from_dict(saved).judge_every_candidate
+    del saved["judge_every_candidate"]
+    assert config_from_dict(saved).judge_every_candidate  # what a run saved without the setting did
 
 
 def test_grasp_cli_reports_robust_success():

@@ -184,7 +184,8 @@ def evaluate_object(
 
 def judging_order(results: Sequence[GraspResult]) -> list[int]:
     """Candidate indices, the likeliest to succeed under any objective first: those that succeeded in all N
-    trials, then by their mean trial score (highest first), then in the labeller's order."""
+    trials before those that did not, each group by mean trial score (highest first), ties in the labeller's
+    order."""
     return sorted(range(len(results)), key=lambda i: (not results[i].success, -results[i].score))
 
 

@@ -60,8 +60,8 @@ def run(
         bool | None,
         typer.Option(
             "--judge-every-candidate/--judge-until-success",
-            help="Under the robust objective, estimate every candidate, or an object's candidates until one "
-            "succeeds (the same classes; the default where the run refines the ungraspable only).",
+            help="Under the robust objective, estimate every candidate, or (the default) an object's candidates "
+            "until one succeeds: the same classes and refinements. --refine failed estimates every candidate.",
         ),
     ] = None,
     trials: setting(

@@ -91,8 +91,9 @@ class Objective(Protocol):
         name: the registry name (``paper``, ``robust``).
         meaning: what success means, for reports (a phrase).
         first_success: what a search's first success is, for reports (a phrase).
-        candidate_judging: what it judges the labeller's candidates by beyond their N trials, for reports (a
-            phrase, e.g. ``their robust estimates``); None where it judges them by the N trials alone.
+        candidate_judging: what :meth:`judge_candidates` judges the labeller's candidates by, for reports (a
+            phrase, e.g. ``their robust estimates``); None where it returns no judgements (the N-trial results
+            are the judgements).
         check_first_sample: where ``grasprefine robustness`` numbers its uncertainty samples from on a run made
             under this objective: the first one no search or verification of it draws.
         default_budget: the budget (in ``budget_unit``) of a refinement that sets none (``grasprefine run``,
@@ -130,7 +131,10 @@ class Objective(Protocol):
 
     def judge_candidates(self, context: TrialContext, results: Sequence[GraspResult]) -> tuple[Judgement, ...]:
         """The judgements of the labeller's candidates, given their N-trial ``results``; empty when the
-        objective judges by those results themselves."""
+        objective judges by those results themselves. Each candidate's judgement must depend on that candidate
+        alone (not on its place in ``results`` or on the others): a run judges them one at a time, until one
+        succeeds (:func:`~grasprefine.evaluation.judging_order`), and counts on getting the judgements that
+        judging all of them at once gives."""
         ...
 
     def rank(self, judgement: Judgement) -> tuple[Any, ...]:

@@ -193,6 +193,9 @@ _RENAMED = {("sim", "ur5"): "mount", ("sim", "profile"): "world"}
 """Settings saved under an older name (section, old key) → the current key: runs made then still load."""
 _RENAMED_VALUES = {("sim", "world"): {"ideal": "paper"}}
 """Values saved under an older name (section, key: old value → current value)."""
+_SAVED_BEFORE: dict[str, Any] = {"judge_every_candidate": True}
+"""Run settings added since runs were first saved, with the value that does what a run saved without them did
+(before ``judge_every_candidate``, a run estimated every candidate): an old run resumes as it began."""
 
 
 _SCALARS: dict[type, tuple[tuple[type, ...], str]] = {
@@ -342,5 +345,6 @@ def _file_and_overrides(path: Path | None, overrides: dict[str, Any]) -> dict[st
 
 
 def config_from_dict(values: dict[str, Any]) -> RunConfig:
-    """The configuration saved in a run (see :meth:`RunConfig.to_dict`)."""
-    return run_config(values)
+    """The configuration saved in a run (see :meth:`RunConfig.to_dict`); a setting added since it was saved
+    takes the value that does what the run did then (:data:`_SAVED_BEFORE`), not today's default."""
+    return run_config(_SAVED_BEFORE | values)

@@ -50,10 +50,13 @@ def summary_line(record: ObjectRecord) -> str:
     if record.candidates:
         line += f", {sum(c.success for c in record.candidates)}/{len(record.candidates)} candidates succeed"
         robust = [c.robust_p for c in record.candidates if c.robust_p is not None]
-        if robust:  # the robust objective classifies by robust success, not by the N trials
+        if len(robust) == len(record.candidates):  # the robust objective classifies by robust success
             line += f" in all N trials, best robust success p = {max(robust):.2f}"
-            if len(robust) < len(record.candidates):
-                line += f" (judged until the first success: {len(robust)} of {len(record.candidates)})"
+        elif robust:  # judged until the first success (RunConfig.judge_every_candidate off)
+            line += (
+                f" in all N trials, first robust success p = {max(robust):.2f} "
+                f"(judged until the first success: {len(robust)} of {len(record.candidates)})"
+            )
     for r in record.refinements:
         verdict = "verified success" if r.verified_success else "no verified success"
         first = "never" if r.trials_to_first_success is None else f"after {r.trials_to_first_success}"
