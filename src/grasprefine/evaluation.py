@@ -183,10 +183,11 @@ def evaluate_object(
 
 
 def judging_order(results: Sequence[GraspResult]) -> list[int]:
-    """Candidate indices, the likeliest to succeed under any objective first: those that succeeded in all N
-    trials before those that did not, each group by mean trial score (highest first), ties in the labeller's
-    order."""
-    return sorted(range(len(results)), key=lambda i: (not results[i].success, -results[i].score))
+    """Candidate indices, the likeliest to succeed under any objective first: best first by the paper's rank of
+    their N-trial results (:meth:`PaperObjective.rank`: those that succeeded in all N trials before those that
+    did not, each group by mean trial score), ties in the labeller's order."""
+    rank = PaperObjective().rank
+    return sorted(range(len(results)), key=lambda i: rank(results[i]), reverse=True)  # stable: ties keep order
 
 
 def _judge_until_success(
