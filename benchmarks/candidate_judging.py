@@ -3,7 +3,7 @@
 Each of the random-URDF objects ``--first`` … ``--first + --objects - 1`` is evaluated twice in one worker
 process, back to back (which way goes first alternates from object to object): in the realistic world under
 the robust objective, once estimating every candidate and once estimating them in the order of their 3-trial
-results until one succeeds (``evaluate_object(judge_every_candidate=False)``, what ``grasprefine run`` does
+results until one succeeds (``evaluate_object(judging=Judging.UNTIL_SUCCESS)``, what ``grasprefine run`` does
 when it refines the ungraspable only). Only the judging is timed (``ObjectEvaluation.seconds["robust"]``). The
 two must give every object the same class, the second must estimate exactly the candidates up to the first
 success in that order, and every estimate made must be the same; the script says whether they did.
@@ -23,13 +23,13 @@ import statistics
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
-from grasprefine.evaluation import ObjectClass, ObjectEvaluation, evaluate_object, judging_order
+from grasprefine.evaluation import Judging, ObjectClass, ObjectEvaluation, evaluate_object, judging_order
 from grasprefine.objectives import RobustObjective
 from grasprefine.sim import SimConfig
 
 
 @dataclass(frozen=True)
-class Judging:
+class JudgingCost:
     """One way of judging one object's candidates: what it concluded and what it cost."""
 
     object_class: str
@@ -44,15 +44,15 @@ class Pair:
     """One object judged both ways, and whether they agree."""
 
     name: str
-    every: Judging
-    until: Judging
+    every: JudgingCost
+    until: JudgingCost
     same_class: bool
     same_estimates: bool
 
 
-def _judging(evaluation: ObjectEvaluation) -> Judging:
+def _judging(evaluation: ObjectEvaluation) -> JudgingCost:
     made = [j for j in evaluation.judgements if j is not None]
-    return Judging(
+    return JudgingCost(
         str(evaluation.object_class),
         len(evaluation.candidates),
         len(made),
@@ -71,7 +71,7 @@ def judge_both_ways(index: int) -> Pair:
             workers=1,
             sim_config=SimConfig(world="realistic"),
             objective=RobustObjective(),
-            judge_every_candidate=every,
+            judging=Judging.EVERY if every else Judging.UNTIL_SUCCESS,
         )
     every, until = evaluations[True], evaluations[False]
     order = judging_order(every.results)

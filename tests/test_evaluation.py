@@ -5,11 +5,19 @@ from __future__ import annotations
 import json
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
 from grasprefine.cli import app
-from grasprefine.evaluation import ObjectClass, evaluate_object, judging_order, label_simulator_image
+from grasprefine.evaluation import (
+    Judging,
+    ObjectClass,
+    drawn_order,
+    evaluate_object,
+    judging_order,
+    label_simulator_image,
+)
 from grasprefine.objects import ObjectConfig
 from grasprefine.sim import GraspSimulator, GripperConfig, SimConfig
 
@@ -29,6 +37,24 @@ def test_judging_order_puts_the_candidates_that_succeeded_in_every_trial_first_t
     results = [result(False, 0.9), result(True, 0.5), result(True, 0.8), result(False, -0.2), result(True, 0.8)]
     assert judging_order(results) == [2, 4, 1, 0, 3]  # ties keep the labeller's order
     assert judging_order([]) == []
+
+
+def test_the_drawn_orders_first_failure_is_a_uniform_draw_among_the_failed_candidates():
+    failed = (1, 2, 5)  # of six candidates; the other three succeed
+    firsts = [next(i for i in drawn_order(6, np.random.default_rng(seed)) if i in failed) for seed in range(3000)]
+    counts = np.bincount(firsts, minlength=6)
+    assert set(np.flatnonzero(counts)) == set(failed)
+    # 1000 expected each; a binomial(3000, 1/3) count (sd 25.8) lies outside ±110 (4.3 sd) 1 time in 50,000
+    assert all(abs(counts[i] - 1000) < 110 for i in failed)
+    rng = np.random.default_rng(0)
+    assert sorted(drawn_order(6, rng)) == list(range(6)) and drawn_order(0, rng) == []
+    # Where every candidate failed, the first is the draw among all of them: integers(count) of the same generator
+    assert all(drawn_order(7, np.random.default_rng(s))[0] == np.random.default_rng(s).integers(7) for s in range(50))
+
+
+def test_judging_until_a_success_and_a_failure_needs_the_drawn_orders_generator():
+    with pytest.raises(ValueError, match="draw"):
+        evaluate_object("box:0.04x0.04x0.04", workers=1, judging=Judging.UNTIL_SUCCESS_AND_FAILURE)
 
 
 def test_labeller_reads_depth_not_the_ground_truth_mask():

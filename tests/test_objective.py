@@ -9,6 +9,7 @@ import contextlib
 import dataclasses
 import json
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -16,7 +17,7 @@ from grasprefine.agents import REFINERS, DQNConfig, make_refiner, run_refiner
 from grasprefine.agents.learned import ObjectiveMismatchWarning
 from grasprefine.cli import app
 from grasprefine.envs import DEFAULT_OBJECT, DEFAULT_START
-from grasprefine.evaluation import ObjectClass, evaluate_object, judging_order
+from grasprefine.evaluation import Judging, ObjectClass, drawn_order, evaluate_object, judging_order
 from grasprefine.objectives import OBJECTIVES, PaperObjective, RobustObjective, make_objective
 from grasprefine.objectives.centre import centre
 from grasprefine.objectives.robust import (
@@ -28,6 +29,7 @@ from grasprefine.objectives.robust import (
 )
 from grasprefine.pipeline import RunConfig, load_config, open_run, run_experiment
 from grasprefine.pipeline.config import config_from_dict
+from grasprefine.pipeline.tasks import START_DRAW, object_rng
 from grasprefine.refinement import BudgetExhaustedError, RefinementSession
 from grasprefine.report import RunSummary, write_report
 from grasprefine.sim import GraspSimulator
@@ -79,10 +81,11 @@ def test_paper_candidate_evaluation_stores_no_robust_estimate():
     payload = evaluation.to_dict()
     assert evaluation.judgements == () and all("robust" not in c for c in payload["candidates"])
     assert payload["objective"] == "paper"
-    # The paper objective judges by the N trials: judging until the first success changes nothing.
-    until, _, _ = evaluate_object("urdfs:0", workers=1, judge_every_candidate=False)
-    assert until.judgements == () and until.to_dict()["candidates"] == payload["candidates"]
-    assert until.object_class is evaluation.object_class
+    # The paper objective judges by the N trials: judging only some candidates changes nothing.
+    for judging in (Judging.UNTIL_SUCCESS, Judging.UNTIL_SUCCESS_AND_FAILURE):
+        until, _, _ = evaluate_object("urdfs:0", workers=1, judging=judging, draw=np.random.default_rng(0))
+        assert until.judgements == () and until.to_dict()["candidates"] == payload["candidates"]
+        assert until.object_class is evaluation.object_class
 
 
 def test_objectives_registry_names_every_objective():
@@ -269,7 +272,7 @@ def test_robust_candidate_evaluation_classifies_by_robust_success(bar):
 def test_judging_until_the_first_success_keeps_the_class_and_every_estimate_it_makes(bar):
     objective = RobustObjective(SMALL)
     every, _, _ = evaluate_object(DEFAULT_OBJECT, workers=1, objective=objective)
-    until, _, _ = evaluate_object(DEFAULT_OBJECT, workers=1, objective=objective, judge_every_candidate=False)
+    until, _, _ = evaluate_object(DEFAULT_OBJECT, workers=1, objective=objective, judging=Judging.UNTIL_SUCCESS)
     order = judging_order(every.results)
     first = next(k for k, i in enumerate(order) if every.judgements[i].success)
     assert first < len(order) - 1  # candidates are left after the first success: the rule has something to skip
@@ -280,10 +283,28 @@ def test_judging_until_the_first_success_keeps_the_class_and_every_estimate_it_m
     assert until.best_index in judged
     payload = until.to_dict()["candidates"]
     assert [i for i, c in enumerate(payload) if "robust" in c] == judged
+    # Until a success and a failure: the drawn order's prefix up to the first point where both were seen.
+    both, _, _ = evaluate_object(
+        DEFAULT_OBJECT,
+        workers=1,
+        objective=objective,
+        judging=Judging.UNTIL_SUCCESS_AND_FAILURE,
+        draw=np.random.default_rng(2),
+    )
+    drawn = drawn_order(len(every.results), np.random.default_rng(2))
+    seen = [every.judgements[i].success for i in drawn]
+    enough = next(k for k in range(len(seen)) if True in seen[: k + 1] and False in seen[: k + 1])
+    assert enough < len(drawn) - 1  # the rule has candidates to skip
+    judged = [i for i, judgement in enumerate(both.judgements) if judgement is not None]
+    assert sorted(judged) == sorted(drawn[: enough + 1])
+    assert [both.judgements[i].to_dict() for i in judged] == [every.judgements[i].to_dict() for i in judged]
+    assert both.object_class is every.object_class
 
 
 ROBUST_RUN = {"max_samples": 10, "min_samples": 5, "verify_samples": 10, "centre_budget": 20, "centre_samples": 5}
 """A cheap robust estimator for the runs below."""
+ROBUST_RUN_P = RobustConfig().target_p
+"""Its target: a candidate is a robust success when its point estimate reaches it."""
 
 
 def _robust_run(folder, **settings) -> tuple[list[str], list[ObjectRow], list[CandidateRow], list[RefinementRow]]:
@@ -308,17 +329,28 @@ def test_a_run_that_refines_the_ungraspable_judges_candidates_until_the_first_su
     assert all(c.robust_samples is None for c in until_candidates if c.idx != judged)
     assert all(c.robust_samples is not None for c in every_candidates)
     assert all(c.success == e.success for c, e in zip(until_candidates, every_candidates, strict=True))
-    assert any(f"judged until the first success: 1 of {len(until_candidates)}" in line for line in lines)
+    assert any(f"(1 of {len(until_candidates)} estimated, as many as the run needs)" in line for line in lines)
     left = len(until_candidates) - 1
     assert RunSummary.read(tmp_path / "until").unjudged_candidates == left
     assert RunSummary.read(tmp_path / "every").unjudged_candidates == 0
     note = f"{left:,} candidates after a success were left without an estimate"
     assert note in write_report(tmp_path / "until")[0].read_text()
     assert "until one succeeded" not in write_report(tmp_path / "every")[0].read_text()
-    # A run that refines failed candidates of graspable objects draws its start among all of them: all judged.
+    # A run that refines failed candidates of graspable objects judges them in the drawn order until one has
+    # succeeded and one failed, and starts from that first failure.
     _, (failed,), failed_candidates, refinements = _robust_run(tmp_path / "failed", sample_seed=5, refine="failed")
-    assert failed.object_class == "graspable" and refinements
-    assert [c.robust_samples is not None for c in failed_candidates] == [True] * len(failed_candidates)
+    config = RunSummary.read(tmp_path / "failed").config
+    drawn = drawn_order(len(failed_candidates), object_rng(config, failed.name, START_DRAW))
+    robust = {c.idx: c.robust_p >= ROBUST_RUN_P for c in failed_candidates if c.robust_p is not None}
+    assert list(robust) == sorted(drawn[: len(robust)])  # a prefix of the drawn order was judged
+    prefix = [robust[i] for i in drawn[: len(robust)]]
+    assert True in prefix and False in prefix and not (True in prefix[:-1] and False in prefix[:-1])
+    start = next(i for i in drawn if not robust[i])
+    (refined,) = refinements
+    assert (refined.start_x, refined.start_y) == (failed_candidates[start].x, failed_candidates[start].y)
+    assert failed.object_class == "graspable" and len(robust) < len(failed_candidates)
+    report = write_report(tmp_path / "failed")[0].read_text()
+    assert "until one had succeeded and one failed" in report and "until one succeeded (" not in report
 
 
 def test_an_ungraspable_object_is_judged_and_refined_alike_either_way(tmp_path):

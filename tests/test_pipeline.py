@@ -12,19 +12,20 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 import trimesh
 from typer.testing import CliRunner
 
 from grasprefine.cli import app
-from grasprefine.evaluation import ObjectClass
+from grasprefine.evaluation import Judging, ObjectClass, ObjectEvaluation, drawn_order
 from grasprefine.objectives import RobustConfig
 from grasprefine.pipeline import RunConfig, RunFolderError, dataset_objects, load_config, open_run, run_experiment
 from grasprefine.pipeline.executors import LocalExecutor
 from grasprefine.pipeline.folder import RESULTS_FILE
 from grasprefine.pipeline.run import PHYSICS_KEY
-from grasprefine.pipeline.tasks import process_object, refine_start
+from grasprefine.pipeline.tasks import START_DRAW, object_rng, process_object, refine_start, start_candidate
 from grasprefine.report import RunSummary, wilson_interval, write_report
 from grasprefine.sim import make_engine
 from grasprefine.store import ObjectRow, RefinementErrorRow, RefinementRow, ResultStore
@@ -341,6 +342,30 @@ def test_a_crashing_worker_is_recorded_against_its_object_and_the_run_goes_on(tm
     assert sorted(by_position) == [0, 1, 2, 3]
     assert by_position[1].object_class is ObjectClass.ERROR and "worker process died" in by_position[1].reason
     assert all(by_position[p].object_class is not ObjectClass.ERROR for p in (0, 2, 3))
+
+
+def test_the_start_is_the_first_failure_of_the_drawn_order_where_candidates_were_judged_in_it():
+    def judged(*successes: bool | None) -> ObjectEvaluation:
+        judgements = tuple(None if s is None else SimpleNamespace(success=s) for s in successes)
+        return ObjectEvaluation("urdfs:1", ObjectClass.GRASPABLE, objective="robust", judgements=judgements)
+
+    lazily = RunConfig(refine="failed", objective="robust", budget=200)
+    assert lazily.candidate_judging is Judging.UNTIL_SUCCESS_AND_FAILURE
+    fully = dataclasses.replace(lazily, judge_every_candidate=True)
+    evaluation, differs = judged(False, False, True, False, True), 0
+    for seed in range(40):
+        order = drawn_order(5, object_rng(dataclasses.replace(lazily, seed=seed), "urdfs:1", START_DRAW))
+        first = next(i for i in order if i in (0, 1, 3))
+        assert start_candidate(evaluation, dataclasses.replace(lazily, seed=seed), "urdfs:1") == first
+        old = (0, 1, 3)[int(object_rng(dataclasses.replace(fully, seed=seed), "urdfs:1", START_DRAW).integers(3))]
+        assert start_candidate(evaluation, dataclasses.replace(fully, seed=seed), "urdfs:1") == old
+        differs += first != old
+    assert differs  # the two rules are two different uniform draws
+    # Where every candidate failed both rules make the same draw; unjudged candidates are never the start.
+    assert start_candidate(judged(False, False, False), lazily, "urdfs:1") == start_candidate(
+        judged(False, False, False), dataclasses.replace(lazily, judge_every_candidate=True), "urdfs:1"
+    )
+    assert start_candidate(judged(True, None, None), lazily, "urdfs:1") is None
 
 
 def test_progress_line_gives_the_robust_success_under_the_robust_objective():

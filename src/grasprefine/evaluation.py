@@ -9,12 +9,14 @@ Classes (the bookkeeping of the paper's §II-B and §IV):
 * ``error``: the object could not be loaded or simulated (the reason is kept).
 
 The class follows the objective's judgements (:meth:`~grasprefine.objectives.Objective.judge_candidates`).
-Under the ``robust`` objective every candidate gets its sequential robust estimate (samples ``0 …``, seeded by
-the run's seed), and the class follows the robust successes. Where only the class is wanted
-(``judge_every_candidate=False``), the candidates are judged one by one in the order of their N-trial results
-(:func:`judging_order`) until one succeeds: each estimate draws its own samples, whatever was judged before
-it, so the class and every estimate made are those of judging all, and the candidates after the first success
-keep no judgement. The N-trial results are kept under every objective:
+Under the ``robust`` objective a candidate's judgement is its sequential robust estimate (samples ``0 …``,
+seeded by the run's seed), and the class follows the robust successes. Each estimate draws its own samples,
+whatever was judged before it, so an objective that charges simulation for its judgements may judge only as
+many candidates as the caller needs (:class:`Judging`): every one; in the order of their N-trial results
+(:func:`judging_order`) until one succeeds, for the class; or in a seeded random order (:func:`drawn_order`)
+until one has succeeded and one failed, for the class and a failed candidate drawn uniformly. Every estimate
+made is the one judging all would make, and the candidates not needed keep no judgement.
+The N-trial results are kept under every objective:
 they cost 3 trials per candidate against 10–50 samples, and they are what the candidates and trials tables
 hold under both objectives. They are not a prefix of the robust samples (those perturb the object, its
 material and the execution far more than the paper's ±1 mm, ±1°, ±10 % trials), so the two are reported side
@@ -28,6 +30,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
+
+import numpy as np
 
 from grasprefine.labeling import Candidate, LabelerConfig, LabelResult, label_image
 from grasprefine.objectives import TRIALS, Judgement, Objective, PaperObjective, TrialContext
@@ -46,6 +50,20 @@ class ObjectClass(StrEnum):
     ERROR = "error"
 
 
+class Judging(StrEnum):
+    """Which candidates an objective that judges by more than the N trials (``robust``) judges; one that judges
+    by them (``paper``) has every judgement for free."""
+
+    EVERY = "every"
+    """Every candidate."""
+    UNTIL_SUCCESS = "until_success"
+    """In :func:`judging_order` until one succeeds: enough for the object's class."""
+    UNTIL_SUCCESS_AND_FAILURE = "until_success_and_failure"
+    """In :func:`drawn_order` until one has succeeded and one failed: enough for the class and for a failed
+    candidate drawn uniformly at random (the order's first failure), what a run that refines a failed candidate
+    of every object needs."""
+
+
 @dataclass(frozen=True)
 class ObjectEvaluation:
     """Every candidate of one object with its trials, and the object's class.
@@ -61,7 +79,7 @@ class ObjectEvaluation:
         objective: the name of the objective the class follows.
         judgements: the objective's judgement of each candidate, same order, when it judges by more than the
             N trials (``robust``: the robust estimates); empty when it judges by them (``paper``). None for a
-            candidate left unjudged because an earlier one in :func:`judging_order` succeeded.
+            candidate left unjudged because the judgements before it were enough (:class:`Judging`).
     """
 
     object: str
@@ -131,18 +149,24 @@ def evaluate_object(
     labeler_config: LabelerConfig | None = None,
     object_config: ObjectConfig | None = None,
     objective: Objective | None = None,
-    judge_every_candidate: bool = True,
+    judging: Judging = Judging.EVERY,
+    draw: np.random.Generator | None = None,
 ) -> tuple[ObjectEvaluation, Engine | None, LabelResult | None]:
     """Render, label and evaluate every candidate of ``spec`` in the engine ``sim_config.engine``, try each
     ``trials`` times, and classify the object under ``objective`` (default: the paper's, with ``trials``);
-    never raises for a bad object. With ``judge_every_candidate=False`` the objective judges the candidates
-    in :func:`judging_order` until one succeeds (the same class, for a fraction of the cost where the first
-    candidates succeed).
+    never raises for a bad object. ``judging`` says which candidates the objective judges (:class:`Judging`;
+    the same class whichever, for a fraction of the cost where few are needed); ``draw`` is the generator of
+    :func:`drawn_order` under :attr:`Judging.UNTIL_SUCCESS_AND_FAILURE`.
 
     Returns:
         The evaluation, and the engine and label result (None where the object failed before them) for
         callers that draw overlays or go on to refine.
+
+    Raises:
+        ValueError: :attr:`Judging.UNTIL_SUCCESS_AND_FAILURE` without ``draw``.
     """
+    if judging is Judging.UNTIL_SUCCESS_AND_FAILURE and draw is None:
+        raise ValueError("judging until a success and a failure needs the generator of the drawn order (draw)")
     objective = objective or PaperObjective(trials)
     started = time.perf_counter()
     try:
@@ -164,10 +188,7 @@ def evaluate_object(
     seconds["trials"] = time.perf_counter() - started
     started = time.perf_counter()
     context = TrialContext(sim, seed, workers)
-    if judge_every_candidate:
-        judgements: tuple[Judgement | None, ...] = objective.judge_candidates(context, results)
-    else:
-        judgements = _judge_until_success(objective, context, results)
+    judgements = _judge(objective, context, results, judging, draw)
     if judgements:
         seconds[objective.name] = time.perf_counter() - started
     judged = judgements or results
@@ -190,17 +211,39 @@ def judging_order(results: Sequence[GraspResult]) -> list[int]:
     return sorted(range(len(results)), key=lambda i: rank(results[i]), reverse=True)  # stable: ties keep order
 
 
-def _judge_until_success(
-    objective: Objective, context: TrialContext, results: Sequence[GraspResult]
+def drawn_order(count: int, draw: np.random.Generator) -> list[int]:
+    """The indices ``0 … count-1`` in a random order drawn one at a time: each next index is the
+    ``draw.integers(len(left))``-th of those left. Its first failed candidate is a uniform draw among the failed
+    ones; where every candidate failed, it is the ``draw.integers(count)``-th, the draw made among the failed
+    candidates of an object judged in full."""
+    left, order = list(range(count)), []
+    while left:
+        order.append(left.pop(int(draw.integers(len(left)))))
+    return order
+
+
+def _judge(
+    objective: Objective,
+    context: TrialContext,
+    results: Sequence[GraspResult],
+    judging: Judging,
+    draw: np.random.Generator | None,
 ) -> tuple[Judgement | None, ...]:
-    """The objective's judgements of the candidates in :func:`judging_order`, up to and including the first
-    success; None for the candidates after it; empty when the objective judges by the N trials."""
+    """The objective's judgements of the candidates ``judging`` asks for, None for the others (:class:`Judging`;
+    ``draw`` given under :attr:`Judging.UNTIL_SUCCESS_AND_FAILURE`); empty when the objective judges by the N
+    trials."""
+    if judging is Judging.EVERY:
+        return objective.judge_candidates(context, results)
+    drawn = judging is Judging.UNTIL_SUCCESS_AND_FAILURE
+    order = drawn_order(len(results), draw) if drawn else judging_order(results)
     judgements: list[Judgement | None] = [None] * len(results)
-    for index in judging_order(results):
+    outcomes: set[bool] = set()
+    for index in order:
         judged = objective.judge_candidates(context, [results[index]])
         if not judged:
             return ()
         judgements[index] = judged[0]
-        if judged[0].success:
+        outcomes.add(judged[0].success)
+        if True in outcomes and (False in outcomes or not drawn):
             break
     return tuple(judgements)

@@ -60,8 +60,9 @@ def run(
         bool | None,
         typer.Option(
             "--judge-every-candidate/--judge-until-success",
-            help="Under the robust objective, estimate every candidate, or (the default) an object's candidates "
-            "until one succeeds: the same classes and refinements. --refine failed estimates every candidate.",
+            help="Under the robust objective, estimate every candidate, or (the default) only those the run "
+            "needs: an object's candidates until one succeeds (with --refine failed, in a seeded random order until "
+            "one has succeeded and one failed, the first failure the start). The same classes either way.",
         ),
     ] = None,
     trials: setting(

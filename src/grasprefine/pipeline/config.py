@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from grasprefine.agents import REFINERS
+from grasprefine.evaluation import Judging
 from grasprefine.grippers import GRIPPERS, GripperConfig, get_gripper
 from grasprefine.labeling import LabelerConfig
 from grasprefine.objectives import (
@@ -82,11 +83,13 @@ class RunConfig:
         refine: a :class:`RefineMode` value: ``ungraspable`` (the paper: objects whose candidates all fail) or
             ``failed`` (also objects with at least one failed candidate; exercises the refiners on easy datasets).
         judge_every_candidate: under an objective that judges by more than the N trials (``robust``), judge
-            every candidate of every object. Otherwise a run that refines the ``ungraspable`` objects only judges
-            an object's candidates until one succeeds (:func:`~grasprefine.evaluation.judging_order`): the same
-            classes and refinements, for about a third of the judging on the 300-object run; the candidates
-            after the first success keep their N trials but no estimate. ``failed`` judges every candidate
-            (it draws its start among all the failed ones).
+            every candidate of every object. Otherwise a run judges only the candidates it needs
+            (:attr:`candidate_judging`): refining the ``ungraspable`` objects, an object's candidates until one
+            succeeds (:func:`~grasprefine.evaluation.judging_order`), the same classes and refinements for about
+            a third of the judging on the 300-object run; refining the ``failed`` ones, in a seeded random order
+            until one has succeeded and one failed, the first failure the start (a uniform draw among the failed
+            candidates, :func:`~grasprefine.evaluation.drawn_order`). The candidates not needed keep their N
+            trials but no estimate.
         trials: trials per grasp (N), for candidates, refinement and verification.
         seed: the run's seed: trial perturbations, the choice of the failed candidate, the refiners' randomness.
         budget: simulated trials per refinement (cache hits free); None: the objective's
@@ -156,10 +159,13 @@ class RunConfig:
         return make_objective(self.objective, self.objective_settings.get(self.objective), self.trials, self.stop_score)
 
     @property
-    def judges_every_candidate(self) -> bool:
-        """Whether every candidate is judged (:attr:`judge_every_candidate`, or a run that refines the failed
-        candidates of graspable objects too), or only until an object's first success."""
-        return self.judge_every_candidate or self.refine == RefineMode.FAILED
+    def candidate_judging(self) -> Judging:
+        """Which candidates the objective judges: every one (:attr:`judge_every_candidate`); in a run that
+        refines a failed candidate of every object (``refine = "failed"``), a random order until one has
+        succeeded and one failed; otherwise until the first success."""
+        if self.judge_every_candidate:
+            return Judging.EVERY
+        return Judging.UNTIL_SUCCESS_AND_FAILURE if self.refine == RefineMode.FAILED else Judging.UNTIL_SUCCESS
 
     @property
     def robust(self) -> RobustConfig:

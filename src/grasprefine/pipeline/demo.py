@@ -34,8 +34,8 @@ DEMO_SIZES: dict[str, DemoSize] = {
     PaperObjective.name: DemoSize(12, 300, ("dqn", "cem", "hill", "random"), 30),
     # A robust estimate costs 10–50 uncertainty samples (≈ 0.13 s each on a core), so the realistic world's demo
     # is smaller: 3 objects, 200 samples per refinement, the DQN in 4-step episodes (3–4 episodes), no centre
-    # phase (up to 600 samples more per success). Measured (`grasprefine demo`, 2 quiet cores): 58–118 s as the host's
-    # pace varies (docs/benchmarks.md), 2 of the 3 objects refined.
+    # phase (up to 600 samples more per success). Measured (`grasprefine demo`, 2 quiet cores): 46–48 s, up to
+    # ≈ 75 s as the host's pace varies over a day (docs/benchmarks.md), 2 of the 3 objects refined.
     RobustObjective.name: DemoSize(3, 200, ("learned", "cem", "dqn", "random"), 4, centre_budget=0),
 }
 """The demo's size under each objective."""

@@ -52,10 +52,10 @@ def summary_line(record: ObjectRecord) -> str:
         robust = [c.robust_p for c in record.candidates if c.robust_p is not None]
         if len(robust) == len(record.candidates):  # the robust objective classifies by robust success
             line += f" in all N trials, best robust success p = {max(robust):.2f}"
-        elif robust:  # judged until the first success (RunConfig.judge_every_candidate off)
+        elif robust:  # judged only as far as the run needs (RunConfig.candidate_judging)
             line += (
-                f" in all N trials, first robust success p = {max(robust):.2f} "
-                f"(judged until the first success: {len(robust)} of {len(record.candidates)})"
+                f" in all N trials, best robust success p = {max(robust):.2f} "
+                f"({len(robust)} of {len(record.candidates)} estimated, as many as the run needs)"
             )
     for r in record.refinements:
         verdict = "verified success" if r.verified_success else "no verified success"

@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 
 from grasprefine.agents import RefinementResult, make_refiner, run_refiner
-from grasprefine.evaluation import ObjectClass, ObjectEvaluation, evaluate_object
+from grasprefine.evaluation import Judging, ObjectClass, ObjectEvaluation, drawn_order, evaluate_object
 from grasprefine.objectives import Objective
 from grasprefine.objects import object_seed
 from grasprefine.pipeline.config import RefineMode, RunConfig
@@ -28,6 +28,10 @@ from grasprefine.store import (
     rect_columns,
 )
 from grasprefine.types import GraspRect
+
+START_DRAW = 0
+"""The :func:`object_rng` purpose of the draw of an object's failed start candidate (and of the order its
+candidates are judged in when a run refines the ``failed`` ones)."""
 
 
 def object_rng(config: RunConfig, name: str, purpose: int) -> np.random.Generator:
@@ -54,7 +58,8 @@ def _process(position: int, name: str, config: RunConfig) -> ObjectRecord:
         sim_config=config.sim,
         labeler_config=config.labeler,
         objective=objective,
-        judge_every_candidate=config.judges_every_candidate,
+        judging=config.candidate_judging,
+        draw=object_rng(config, name, START_DRAW),
     )
     record = ObjectRecord(
         name=name,
@@ -66,7 +71,7 @@ def _process(position: int, name: str, config: RunConfig) -> ObjectRecord:
         image_png=None if sim is None else _png(sim.image.rgb),
     )
     _add_candidates(record, evaluation, objective)
-    start_index = _start_candidate(evaluation, config, name)
+    start_index = start_candidate(evaluation, config, name)
     if sim is not None and start_index is not None:
         started = time.perf_counter()
         _refine(record, sim, evaluation, start_index, config, objective)
@@ -123,16 +128,24 @@ def _add_candidates(record: ObjectRecord, evaluation: ObjectEvaluation, objectiv
             )
 
 
-def _start_candidate(evaluation: ObjectEvaluation, config: RunConfig, name: str) -> int | None:
-    """The failed candidate (under the run's objective) to refine, drawn at random (seeded), or None if the object
-    is not refined."""
+def start_candidate(evaluation: ObjectEvaluation, config: RunConfig, name: str) -> int | None:
+    """The failed candidate (under the run's objective) to refine, drawn uniformly at random (seeded), or None if
+    the object is not refined.
+
+    Among candidates judged in full (the N trials judge them, or the objective judged every one) the draw is the
+    ``integers(len(failed))``-th failed candidate; among candidates judged in a drawn order until a success and
+    a failure (:attr:`~grasprefine.pipeline.config.RunConfig.candidate_judging`), it is the order's first
+    failure, the same draw where every candidate failed (:func:`~grasprefine.evaluation.drawn_order`)."""
     eligible = evaluation.object_class is ObjectClass.UNGRASPABLE_GEOMETRY or (
         config.refine == RefineMode.FAILED and evaluation.object_class is ObjectClass.GRASPABLE
     )
-    failed = [i for i, result in enumerate(evaluation.judged) if result is not None and not result.success]
+    judged, draw = evaluation.judged, object_rng(config, name, START_DRAW)
+    failed = [i for i, result in enumerate(judged) if result is not None and not result.success]
     if not eligible or not failed:
         return None
-    return failed[int(object_rng(config, name, 0).integers(len(failed)))]
+    if evaluation.judgements and config.candidate_judging is Judging.UNTIL_SUCCESS_AND_FAILURE:
+        return next(i for i in drawn_order(len(judged), draw) if i in failed)
+    return failed[int(draw.integers(len(failed)))]
 
 
 def refine_start(

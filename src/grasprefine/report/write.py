@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from html import escape
 from pathlib import Path
 
+from grasprefine.evaluation import Judging
 from grasprefine.geometry import metres_to_pixels
 from grasprefine.pipeline import RefineMode, open_run
 from grasprefine.report.figures import overlay, png_bytes, reward_curves, trials_histogram
@@ -77,7 +78,14 @@ def _sections(summary: RunSummary) -> list[_Section]:
         f"Each object's geometric candidates were judged by the objective ({judge.meaning}); an object is "
         "graspable by geometry when one of them succeeded."
     )
-    if summary.unjudged_candidates:
+    if summary.unjudged_candidates and config.candidate_judging is Judging.UNTIL_SUCCESS_AND_FAILURE:
+        objects += (
+            " Each object's candidates were judged in a seeded random order until one had succeeded and one failed "
+            "(the same classes as judging them all; the first failure is the refined start, a uniform draw among "
+            f"the failed candidates): {summary.unjudged_candidates:,} candidates were not needed and were left "
+            "without an estimate."
+        )
+    elif summary.unjudged_candidates:
         objects += (
             " Each object's candidates were judged in the order of their N-trial results until one succeeded (the "
             f"same classes as judging them all): {summary.unjudged_candidates:,} candidates after a success were "
