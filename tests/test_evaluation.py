@@ -53,7 +53,7 @@ def test_the_drawn_orders_first_failure_is_a_uniform_draw_among_the_failed_candi
 
 
 def test_judging_until_a_success_and_a_failure_needs_the_drawn_orders_generator():
-    with pytest.raises(ValueError, match="draw"):
+    with pytest.raises(ValueError, match="order_rng"):
         evaluate_object("box:0.04x0.04x0.04", workers=1, judging=Judging.UNTIL_SUCCESS_AND_FAILURE)
 
 

@@ -119,6 +119,10 @@ class MajorityObjective:
         paper = PaperObjective(self.trials).judge(context, rects, cache, budget_left)
         return [Judged(Majority(one.judgement), one.simulated) for one in paper]
 
+    def screen(self, context: TrialContext, rects: Sequence[GraspRect], samples: int, cache: ResultCache, budget_left):
+        paper = PaperObjective(self.trials).screen(context, rects, samples, cache, budget_left)
+        return [Judged(Majority(one.judgement), one.simulated) for one in paper]
+
     def judge_candidates(self, context: TrialContext, results: Sequence[GraspResult]) -> tuple[Majority, ...]:
         return tuple(Majority(r) for r in results)
 
@@ -218,6 +222,10 @@ def test_a_registered_refiner_refines_under_a_registered_objective_in_a_register
     assert isinstance(result.best_result, Majority) and result.verified_success
     assert abs(result.best.theta) == 90.0 and abs(result.best.y - 240.0) <= 2  # across the bar, on its centre line
     assert result.evaluations == 62 and result.trials_used == 3 * 62 == engine.executed - 3 - 3  # start, verify
+    # The built-in screen refiner runs under the registered objective too: its looks are majorities of one trial.
+    looking = RefinementSession(engine, START, make_objective("majority"), budget=300, workers=1)
+    screened = run_refiner(make_refiner("screen"), looking, seed=0)
+    assert screened.solved and isinstance(screened.best_result, Majority) and screened.trials_used <= 300
 
 
 def test_a_run_takes_the_registered_names_as_settings(toys, tmp_path):

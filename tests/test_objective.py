@@ -83,7 +83,7 @@ def test_paper_candidate_evaluation_stores_no_robust_estimate():
     assert payload["objective"] == "paper"
     # The paper objective judges by the N trials: judging only some candidates changes nothing.
     for judging in (Judging.UNTIL_SUCCESS, Judging.UNTIL_SUCCESS_AND_FAILURE):
-        until, _, _ = evaluate_object("urdfs:0", workers=1, judging=judging, draw=np.random.default_rng(0))
+        until, _, _ = evaluate_object("urdfs:0", workers=1, judging=judging, order_rng=np.random.default_rng(0))
         assert until.judgements == () and until.to_dict()["candidates"] == payload["candidates"]
         assert until.object_class is evaluation.object_class
 
@@ -289,7 +289,7 @@ def test_judging_until_the_first_success_keeps_the_class_and_every_estimate_it_m
         workers=1,
         objective=objective,
         judging=Judging.UNTIL_SUCCESS_AND_FAILURE,
-        draw=np.random.default_rng(2),
+        order_rng=np.random.default_rng(2),
     )
     drawn = drawn_order(len(every.results), np.random.default_rng(2))
     seen = [every.judgements[i].success for i in drawn]

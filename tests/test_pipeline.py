@@ -350,7 +350,7 @@ def test_the_start_is_the_first_failure_of_the_drawn_order_where_candidates_were
         return ObjectEvaluation("urdfs:1", ObjectClass.GRASPABLE, objective="robust", judgements=judgements)
 
     lazily = RunConfig(refine="failed", objective="robust", budget=200)
-    assert lazily.candidate_judging is Judging.UNTIL_SUCCESS_AND_FAILURE
+    assert lazily.judging is Judging.UNTIL_SUCCESS_AND_FAILURE
     fully = dataclasses.replace(lazily, judge_every_candidate=True)
     evaluation, differs = judged(False, False, True, False, True), 0
     for seed in range(40):
@@ -366,6 +366,8 @@ def test_the_start_is_the_first_failure_of_the_drawn_order_where_candidates_were
         judged(False, False, False), dataclasses.replace(lazily, judge_every_candidate=True), "urdfs:1"
     )
     assert start_candidate(judged(True, None, None), lazily, "urdfs:1") is None
+    for seed in range(10):
+        assert start_candidate(judged(None, False, True), dataclasses.replace(lazily, seed=seed), "urdfs:1") == 1
 
 
 def test_progress_line_gives_the_robust_success_under_the_robust_objective():

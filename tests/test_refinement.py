@@ -16,9 +16,11 @@ from grasprefine.agents import REFINERS, CEMConfig, DQNConfig, make_refiner, run
 from grasprefine.agents.base import EpisodeLog
 from grasprefine.agents.baselines import HillClimbRefiner
 from grasprefine.agents.learned import ObjectiveMismatchWarning
+from grasprefine.agents.screen import ScreenConfig, ScreenRefiner
 from grasprefine.cli import app
 from grasprefine.envs import DEFAULT_OBJECT, DEFAULT_START
 from grasprefine.objectives.paper import PaperObjective, ResultCache, cache_key
+from grasprefine.objectives.robust import RobustConfig, RobustObjective
 from grasprefine.plots import refinement_figure
 from grasprefine.refinement import (
     ACTION_DELTAS,
@@ -98,6 +100,56 @@ def test_budget_counts_simulated_trials_and_cache_hits_are_free(bar):
     with pytest.raises(BudgetExhaustedError):
         session.evaluate(c)
     assert session.evaluate(b).cached
+
+
+def test_a_look_is_charged_cached_and_never_an_evaluation(bar):
+    session = RefinementSession(bar, DEFAULT_START, budget=6)
+    a, b = GraspRect(320, 250, 70, 44), GraspRect(320, 240, 90, 44)
+    look_a, look_b = session.screen([a, b])
+    assert session.trials_used == 2 and session.evaluations == 0 and session.best is None and not session.history
+    assert look_b.success and session.trials_to_first_success is None and not session.solved  # a look is no success
+    assert len(look_a.trials) == 1 and session.screen([a]) == [look_a] and session.trials_used == 2  # cached
+    assert session.evaluate(a).result.trials[0] == look_a.trials[0]  # trial 0 of the grasp's N trials
+    with pytest.raises(BudgetExhaustedError):
+        session.screen([GraspRect(320, 240, angle, 44) for angle in (0, 10, 20)])
+    assert session.trials_used == 6  # the 3 trials of a's evaluation, then the looks that fit: one
+
+
+def test_a_robust_look_is_the_first_sample_of_the_grasps_later_estimate(bar):
+    small = RobustConfig(max_samples=10, min_samples=5, batch=5, verify_samples=10, centre_budget=0)
+    session = RefinementSession(bar, DEFAULT_START, budget=100, objective=RobustObjective(small))
+    (look,) = session.screen([DEFAULT_START])
+    assert look.samples == 1 and session.trials_used == 1
+    estimate = session.evaluate(DEFAULT_START).result
+    assert not estimate.success and estimate.trials[0] == look.trials[0]
+    assert session.trials_used == estimate.samples  # its first sample came from the look, not simulated again
+
+
+def test_the_screen_refiners_looks_leave_room_for_evaluations_at_a_small_budget(bar):
+    small = RobustConfig(max_samples=10, min_samples=5, batch=5, verify_samples=10, centre_budget=0)
+    session = RefinementSession(bar, DEFAULT_START, budget=120, objective=RobustObjective(small))
+    looked, screen = [], session.screen
+    session.screen = lambda rects, samples: looked.append((session.remaining, len(rects))) or screen(rects, samples)
+    result = run_refiner(ScreenRefiner(), session, seed=0, verify=False)
+    ((left, looks),) = looked  # one screen, after the start's evaluation; room kept for two of 20 samples each
+    assert looks == min(int(0.65 * 120), left - 2 * session.objective.min_budget) < 648
+    assert len(result.history) >= 3  # evaluations beyond the start's
+
+
+def test_the_screen_refiner_looks_over_a_grid_on_the_object_and_evaluates_the_best_looks_first(bar):
+    config = ScreenConfig(radius=0.0, angle_step=45.0, openings=(40.0, 60.0))
+    session = RefinementSession(bar, DEFAULT_START, budget=PaperObjective.default_budget)
+    refiner = ScreenRefiner(config)
+    grid = refiner.grid(session)
+    rows, cols = np.nonzero(bar.image.mask)
+    assert len(grid) == 4 * 2 and {(g.x, g.y) for g in grid} == {(cols.mean() + 0.5, rows.mean() + 0.5)}
+    assert sorted({g.theta for g in grid}) == [-90.0, -45.0, 0.0, 45.0] and {g.w for g in grid} == {40.0, 60.0}
+    result = run_refiner(refiner, session, seed=0)
+    looks = RefinementSession(bar, DEFAULT_START).screen(grid)
+    best_first = [grid[i].as_tuple() for i in sorted(range(8), key=lambda i: looks[i].score, reverse=True)]
+    evaluated = [rect for rect, _, _ in result.history[1:]]  # after the start's own evaluation
+    assert evaluated == best_first[: len(evaluated)] and result.solved and result.verified_success
+    assert result.trials_used == 3 + 8 + 3 * len(evaluated)  # the start, the looks, the evaluations
 
 
 def test_dqn_is_reproducible_by_seed(bar):

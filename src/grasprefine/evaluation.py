@@ -150,12 +150,12 @@ def evaluate_object(
     object_config: ObjectConfig | None = None,
     objective: Objective | None = None,
     judging: Judging = Judging.EVERY,
-    draw: np.random.Generator | None = None,
+    order_rng: np.random.Generator | None = None,
 ) -> tuple[ObjectEvaluation, Engine | None, LabelResult | None]:
     """Render, label and evaluate every candidate of ``spec`` in the engine ``sim_config.engine``, try each
     ``trials`` times, and classify the object under ``objective`` (default: the paper's, with ``trials``);
     never raises for a bad object. ``judging`` says which candidates the objective judges (:class:`Judging`;
-    the same class whichever, for a fraction of the cost where few are needed); ``draw`` is the generator of
+    the same class whichever, for a fraction of the cost where few are needed); ``order_rng`` is the generator of
     :func:`drawn_order` under :attr:`Judging.UNTIL_SUCCESS_AND_FAILURE`.
 
     Returns:
@@ -163,10 +163,10 @@ def evaluate_object(
         callers that draw overlays or go on to refine.
 
     Raises:
-        ValueError: :attr:`Judging.UNTIL_SUCCESS_AND_FAILURE` without ``draw``.
+        ValueError: :attr:`Judging.UNTIL_SUCCESS_AND_FAILURE` without ``order_rng``.
     """
-    if judging is Judging.UNTIL_SUCCESS_AND_FAILURE and draw is None:
-        raise ValueError("judging until a success and a failure needs the generator of the drawn order (draw)")
+    if judging is Judging.UNTIL_SUCCESS_AND_FAILURE and order_rng is None:
+        raise ValueError("judging until a success and a failure needs the generator of the drawn order (order_rng)")
     objective = objective or PaperObjective(trials)
     started = time.perf_counter()
     try:
@@ -188,7 +188,7 @@ def evaluate_object(
     seconds["trials"] = time.perf_counter() - started
     started = time.perf_counter()
     context = TrialContext(sim, seed, workers)
-    judgements = _judge(objective, context, results, judging, draw)
+    judgements = _judge(objective, context, results, judging, order_rng)
     if judgements:
         seconds[objective.name] = time.perf_counter() - started
     judged = judgements or results
@@ -227,15 +227,15 @@ def _judge(
     context: TrialContext,
     results: Sequence[GraspResult],
     judging: Judging,
-    draw: np.random.Generator | None,
+    order_rng: np.random.Generator | None,
 ) -> tuple[Judgement | None, ...]:
     """The objective's judgements of the candidates ``judging`` asks for, None for the others (:class:`Judging`;
-    ``draw`` given under :attr:`Judging.UNTIL_SUCCESS_AND_FAILURE`); empty when the objective judges by the N
+    ``order_rng`` given under :attr:`Judging.UNTIL_SUCCESS_AND_FAILURE`); empty when the objective judges by the N
     trials."""
     if judging is Judging.EVERY:
         return objective.judge_candidates(context, results)
     drawn = judging is Judging.UNTIL_SUCCESS_AND_FAILURE
-    order = drawn_order(len(results), draw) if drawn else judging_order(results)
+    order = drawn_order(len(results), order_rng) if drawn else judging_order(results)
     judgements: list[Judgement | None] = [None] * len(results)
     outcomes: set[bool] = set()
     for index in order:

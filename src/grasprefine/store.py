@@ -13,8 +13,8 @@ tables. The tables (schema version 6, ``meta.schema_version``):
 * ``objects`` (:class:`ObjectRow`): one row per finished object: its class, stage timings (the objective's own
   judging of the candidates among them) and overhead image.
 * ``candidates`` (:class:`CandidateRow`): the labeller's candidates with their N-trial result and, under the
-  ``robust`` objective, their sequential robust estimate (those it made: a run may judge an object's
-  candidates only until one succeeds).
+  ``robust`` objective, their sequential robust estimate (those it made: a run judges only the candidates it
+  needs, ``RunConfig.judging``).
 * ``trials`` (:class:`TrialRow`): every trial of every candidate, with the phase that lost the object.
 * ``refinements`` (:class:`RefinementRow`): one refiner on one object, from its result
   (:meth:`RefinementRow.of`), with the robust verification under ``robust``.
@@ -316,8 +316,7 @@ class CandidateRow(RectRow):
         score: its mean score over them.
         robust_samples, robust_successes, robust_p, robust_mean_score: under the ``robust`` objective its
             sequential robust estimate: uncertainty samples, successes, p = successes / samples and mean score
-            (None under ``paper``, and for a candidate after its object's first success in a run that judges
-            until then: ``RunConfig.judge_every_candidate``).
+            (None under ``paper``, and for a candidate a run did not need to judge: ``RunConfig.judging``).
     """
 
     table: ClassVar[str] = "candidates"

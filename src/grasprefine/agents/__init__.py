@@ -24,6 +24,7 @@ from grasprefine.agents.baselines import (
 from grasprefine.agents.cross_dqn import CrossDQNConfig, CrossDQNRefiner
 from grasprefine.agents.dqn import DQNConfig, DQNRefiner
 from grasprefine.agents.learned import LearnedConfig, LearnedRefiner
+from grasprefine.agents.screen import ScreenConfig, ScreenRefiner
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,9 @@ REFINERS: dict[str, RefinerEntry] = {
     "random": RefinerEntry(RandomWalkRefiner, RandomWalkConfig, "random walks of Table I moves from the best so far"),
     "learned": RefinerEntry(
         LearnedRefiner, LearnedConfig, "grasp-quality network trained across objects, proposals verified in simulation"
+    ),
+    "screen": RefinerEntry(
+        ScreenRefiner, ScreenConfig, "a grid over the whole object, one cheap look at each, the best looks evaluated"
     ),
     "cross-dqn": RefinerEntry(
         CrossDQNRefiner, CrossDQNConfig, "the paper's DQN trained across objects on the crop, adapting on each object"
@@ -84,6 +88,8 @@ __all__ = [
     "RefinementResult",
     "Refiner",
     "RefinerEntry",
+    "ScreenConfig",
+    "ScreenRefiner",
     "make_refiner",
     "run_refiner",
 ]

@@ -142,7 +142,7 @@ class CEMRefiner(ConfiguredRefiner[CEMConfig]):
         iteration = 0
         while config.iterations is None or iteration < config.iterations:
             samples = mean + std * rng.standard_normal((config.samples, 4))
-            rects = [_to_rect(sample, lattice) for sample in samples]
+            rects = [clipped_rect(sample, lattice) for sample in samples]
             results = [e.result for e in session.evaluate_batch(rects)]
             order = sorted(range(len(rects)), key=lambda i: session.rank(results[i]), reverse=True)[:elites]
             chosen = np.array([rects[i].as_tuple() for i in order])
@@ -155,7 +155,7 @@ class CEMRefiner(ConfiguredRefiner[CEMConfig]):
                 return
 
 
-def _to_rect(sample: np.ndarray, lattice: GraspLattice) -> GraspRect:
+def clipped_rect(sample: np.ndarray, lattice: GraspLattice) -> GraspRect:
     """A continuous sample as a rectangle inside the image and the opening range."""
     width, height = lattice.image_size
     x = float(np.clip(sample[0], 0.0, width))

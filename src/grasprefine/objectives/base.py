@@ -1,4 +1,5 @@
-"""What an objective is: how it judges grasps, ranks them, stops a search, finishes it, verifies and stores.
+"""What an objective is: how it judges grasps (and looks at them cheaply), ranks them, stops a search, finishes it,
+verifies and stores.
 
 An objective is a frozen object behind :data:`grasprefine.objectives.OBJECTIVES`. A refinement session
 (:class:`~grasprefine.refinement.RefinementSession`) charges its budget and records what the objective returns;
@@ -129,11 +130,19 @@ class Objective(Protocol):
         unlimited); what ``cache`` answers is free."""
         ...
 
+    def screen(
+        self, context: TrialContext, rects: Sequence[GraspRect], samples: int, cache: Any, budget_left: int | None
+    ) -> list[Judged]:
+        """A cheap look at each of ``rects``, in order: its judgement on its first ``samples`` trials (or
+        uncertainty samples) alone, as many as ``budget_left`` pays for (a prefix; None: unlimited); what
+        ``cache`` answers is free. A look ranks grasps for a search; it is never a success a search may stop on."""
+        ...
+
     def judge_candidates(self, context: TrialContext, results: Sequence[GraspResult]) -> tuple[Judgement, ...]:
         """The judgements of the labeller's candidates, given their N-trial ``results``; empty when the
         objective judges by those results themselves. Each candidate's judgement must depend on that candidate
-        alone (not on its place in ``results`` or on the others): a run judges them one at a time, until one
-        succeeds (:func:`~grasprefine.evaluation.judging_order`), and counts on getting the judgements that
+        alone (not on its place in ``results`` or on the others): a run judges them one at a time, only as many
+        as it needs (:class:`~grasprefine.evaluation.Judging`), and counts on getting the judgements that
         judging all of them at once gives."""
         ...
 

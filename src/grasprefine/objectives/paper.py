@@ -137,15 +137,18 @@ class PaperObjective:
     ) -> list[Judged]:
         """N trials of each new grasp, simulated together (their trials share the threads), as many as the
         budget pays for; cached grasps and repeats within ``rects`` are free."""
-        affordable = None if budget_left is None else budget_left // self.trials
-        answers = cached_results(context.engine, rects, self.trials, context.seed, cache, context.workers, affordable)
-        judged = []
-        for answer in answers:
-            if answer is None:
-                break
-            result, simulated = answer
-            judged.append(Judged(result, self.trials if simulated else 0))
-        return judged
+        return _charged(context, rects, self.trials, cache, budget_left)
+
+    def screen(
+        self,
+        context: TrialContext,
+        rects: Sequence[GraspRect],
+        samples: int,
+        cache: ResultCache,
+        budget_left: int | None,
+    ) -> list[Judged]:
+        """The first ``samples`` of each grasp's seeded trials (cached apart from its N-trial results)."""
+        return _charged(context, rects, samples, cache, budget_left)
 
     def judge_candidates(self, context: TrialContext, results: Sequence[GraspResult]) -> tuple[Judgement, ...]:
         """None beyond the N-trial results themselves."""
@@ -183,3 +186,19 @@ class PaperObjective:
     def stop_rule(self) -> str:
         """The stop rule in words."""
         return f"a grasp succeeding in all trials with a mean score of at least {self.stop_score}"
+
+
+def _charged(
+    context: TrialContext, rects: Sequence[GraspRect], trials: int, cache: ResultCache, budget_left: int | None
+) -> list[Judged]:
+    """The ``trials``-trial results of ``rects`` as judgements, in order, as many as ``budget_left`` pays for (a
+    prefix; None: unlimited), each charged ``trials`` when simulated and nothing when cached."""
+    affordable = None if budget_left is None else budget_left // trials
+    answers = cached_results(context.engine, rects, trials, context.seed, cache, context.workers, affordable)
+    judged = []
+    for answer in answers:
+        if answer is None:
+            break
+        result, simulated = answer
+        judged.append(Judged(result, trials if simulated else 0))
+    return judged

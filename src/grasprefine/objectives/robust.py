@@ -451,6 +451,26 @@ class RobustObjective:
             context.engine, rect, config, context.seed, sequential=False, cache=cache.samples, workers=context.workers
         )
 
+    def screen(
+        self,
+        context: TrialContext,
+        rects: Sequence[GraspRect],
+        samples: int,
+        cache: RobustCache,
+        budget_left: int | None,
+    ) -> list[Judged]:
+        """Each grasp's estimate on its first ``samples`` samples (:meth:`fixed_estimate`), through the sample
+        cache: a search's later estimate of the grasp draws them again for free."""
+        looks = []
+        for rect in rects:
+            if budget_left is not None and budget_left < samples:
+                break
+            estimate = self.fixed_estimate(context, rect, samples, cache)
+            if budget_left is not None:
+                budget_left -= estimate.simulated
+            looks.append(Judged(estimate, estimate.simulated))
+        return looks
+
     def judge_candidates(self, context: TrialContext, results: Sequence[Any]) -> tuple[RobustEstimate, ...]:
         """Each candidate's sequential estimate (samples ``0 …``), on a sample cache of its own."""
         samples = SampleCache()

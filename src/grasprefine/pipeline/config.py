@@ -84,14 +84,15 @@ class RunConfig:
             ``failed`` (also objects with at least one failed candidate; exercises the refiners on easy datasets).
         judge_every_candidate: under an objective that judges by more than the N trials (``robust``), judge
             every candidate of every object. Otherwise a run judges only the candidates it needs
-            (:attr:`candidate_judging`): refining the ``ungraspable`` objects, an object's candidates until one
+            (:attr:`judging`): refining the ``ungraspable`` objects, an object's candidates until one
             succeeds (:func:`~grasprefine.evaluation.judging_order`), the same classes and refinements for about
             a third of the judging on the 300-object run; refining the ``failed`` ones, in a seeded random order
             until one has succeeded and one failed, the first failure the start (a uniform draw among the failed
             candidates, :func:`~grasprefine.evaluation.drawn_order`). The candidates not needed keep their N
             trials but no estimate.
         trials: trials per grasp (N), for candidates, refinement and verification.
-        seed: the run's seed: trial perturbations, the choice of the failed candidate, the refiners' randomness.
+        seed: the run's seed: trial perturbations, the choice of the failed candidate (and the order candidates
+            are judged in with ``refine = "failed"``), the refiners' randomness.
         budget: simulated trials per refinement (cache hits free); None: the objective's
             :attr:`~grasprefine.objectives.Objective.default_budget` (``paper``: 9,000 trials, ``robust``: 1,000
             uncertainty samples).
@@ -159,7 +160,7 @@ class RunConfig:
         return make_objective(self.objective, self.objective_settings.get(self.objective), self.trials, self.stop_score)
 
     @property
-    def candidate_judging(self) -> Judging:
+    def judging(self) -> Judging:
         """Which candidates the objective judges: every one (:attr:`judge_every_candidate`); in a run that
         refines a failed candidate of every object (``refine = "failed"``), a random order until one has
         succeeded and one failed; otherwise until the first success."""

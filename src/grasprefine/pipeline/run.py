@@ -52,7 +52,7 @@ def summary_line(record: ObjectRecord) -> str:
         robust = [c.robust_p for c in record.candidates if c.robust_p is not None]
         if len(robust) == len(record.candidates):  # the robust objective classifies by robust success
             line += f" in all N trials, best robust success p = {max(robust):.2f}"
-        elif robust:  # judged only as far as the run needs (RunConfig.candidate_judging)
+        elif robust:  # judged only as far as the run needs (RunConfig.judging)
             line += (
                 f" in all N trials, best robust success p = {max(robust):.2f} "
                 f"({len(robust)} of {len(record.candidates)} estimated, as many as the run needs)"

@@ -58,8 +58,8 @@ def _process(position: int, name: str, config: RunConfig) -> ObjectRecord:
         sim_config=config.sim,
         labeler_config=config.labeler,
         objective=objective,
-        judging=config.candidate_judging,
-        draw=object_rng(config, name, START_DRAW),
+        judging=config.judging,
+        order_rng=object_rng(config, name, START_DRAW),
     )
     record = ObjectRecord(
         name=name,
@@ -134,7 +134,7 @@ def start_candidate(evaluation: ObjectEvaluation, config: RunConfig, name: str) 
 
     Among candidates judged in full (the N trials judge them, or the objective judged every one) the draw is the
     ``integers(len(failed))``-th failed candidate; among candidates judged in a drawn order until a success and
-    a failure (:attr:`~grasprefine.pipeline.config.RunConfig.candidate_judging`), it is the order's first
+    a failure (:attr:`~grasprefine.pipeline.config.RunConfig.judging`), it is the order's first
     failure, the same draw where every candidate failed (:func:`~grasprefine.evaluation.drawn_order`)."""
     eligible = evaluation.object_class is ObjectClass.UNGRASPABLE_GEOMETRY or (
         config.refine == RefineMode.FAILED and evaluation.object_class is ObjectClass.GRASPABLE
@@ -143,7 +143,7 @@ def start_candidate(evaluation: ObjectEvaluation, config: RunConfig, name: str) 
     failed = [i for i, result in enumerate(judged) if result is not None and not result.success]
     if not eligible or not failed:
         return None
-    if evaluation.judgements and config.candidate_judging is Judging.UNTIL_SUCCESS_AND_FAILURE:
+    if evaluation.judgements and config.judging is Judging.UNTIL_SUCCESS_AND_FAILURE:
         return next(i for i in drawn_order(len(judged), draw) if i in failed)
     return failed[int(draw.integers(len(failed)))]
 

@@ -6,7 +6,9 @@ grasp's N trials; ``robust``: its sequential estimate's samples, plus its confir
 the objective's cache is free (the engine does no work). Every refiner evaluates grasps only through
 :meth:`RefinementSession.evaluate`, which also tracks the best grasp (by the objective's rank), the trials spent
 until the first successful grasp, and whether the stop rule was met. A refiner never needs to know the
-objective: a judgement reads alike (``rect``, ``success``, ``score``, ``trials``) under every objective.
+objective: a judgement reads alike (``rect``, ``success``, ``score``, ``trials``) under every objective. A
+refiner may also take a cheap look at grasps (:meth:`RefinementSession.screen`, their first trials or samples):
+charged alike, but never the best grasp, a success or the stop rule met.
 """
 
 from __future__ import annotations
@@ -110,6 +112,17 @@ class RefinementSession:
         if len(judged) < len(rects):
             raise BudgetExhaustedError(f"budget of {self.budget} trials spent")
         return evaluations
+
+    def screen(self, rects: list[GraspRect], samples: int = 1) -> list[Judgement]:
+        """A cheap look at each grasp: its judgement on its first ``samples`` trials (uncertainty samples), charged
+        to the budget like an evaluation (cached looks free) but not an evaluation: it is never the best grasp,
+        a success or the stop rule met (:meth:`~grasprefine.objectives.Objective.screen`). Raises
+        :class:`BudgetExhaustedError` as :meth:`evaluate_batch` does, after charging the looks that fit."""
+        looks = self.objective.screen(self.context, rects, samples, self.cache, self.remaining)
+        self.trials_used += sum(look.simulated for look in looks)
+        if len(looks) < len(rects):
+            raise BudgetExhaustedError(f"budget of {self.budget} trials spent")
+        return [look.judgement for look in looks]
 
     def meets_stop(self, result: Judgement) -> bool:
         """Whether a search may end at ``result`` (the objective's stop rule)."""

@@ -96,7 +96,7 @@ def fallback_only(candidates: list[CandidateRow]) -> frozenset[str]:
 
 def left_unjudged(candidates: list[CandidateRow]) -> int:
     """Candidates without an estimate of the objective's own in objects where some candidate has one: those a
-    run judging only the candidates it needs (``RunConfig.candidate_judging``) did not estimate."""
+    run judging only the candidates it needs (``RunConfig.judging``) did not estimate."""
     estimated = {c.object for c in candidates if c.robust_samples is not None}
     return sum(c.object in estimated and c.robust_samples is None for c in candidates)
 

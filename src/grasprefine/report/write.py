@@ -78,7 +78,7 @@ def _sections(summary: RunSummary) -> list[_Section]:
         f"Each object's geometric candidates were judged by the objective ({judge.meaning}); an object is "
         "graspable by geometry when one of them succeeded."
     )
-    if summary.unjudged_candidates and config.candidate_judging is Judging.UNTIL_SUCCESS_AND_FAILURE:
+    if summary.unjudged_candidates and config.judging is Judging.UNTIL_SUCCESS_AND_FAILURE:
         objects += (
             " Each object's candidates were judged in a seeded random order until one had succeeded and one failed "
             "(the same classes as judging them all; the first failure is the refined start, a uniform draw among "
