@@ -167,7 +167,7 @@ def demo(
     as_json: JsonOpt = False,
 ) -> None:
     """A small run on built-in objects: the refiners on a failed candidate of each object, reduced budgets, sized by
-    the objective (robust, the realistic world's: 3 objects, no centre phase, ≈ 1.5–2 min on 2 cores)."""
+    the objective (robust, the realistic world's: 3 objects, no centre phase, ≈ 1 min on 2 cores)."""
     if out.exists() and not out.is_dir():
         fail(f"--out {out}: exists and is not a folder")
     settings = demo_config(world_objective(objective, checked_world(world)), objects=objects, budget=budget)
