@@ -26,11 +26,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from grasprefine.agents.screen import ScreenConfig
 from grasprefine.objectives.robust import RobustConfig, estimate_robust, verify_robust
 from grasprefine.sim import Engine, SimConfig, make_engine
 from grasprefine.types import GraspRect
 
-OPENINGS_PX = (45.0, 55.0, 65.0, 75.0, 90.0, 110.0)
+SCREEN = ScreenConfig()
+"""The ``screen`` refiner's grid settings, this grid's defaults."""
+OPENINGS_PX = SCREEN.openings
 """Openings tried, pixels (the labeller's candidates open 45–55 px; the widest are clipped to the gripper's)."""
 CONFIG = RobustConfig()
 """The run's robust estimate and verification (the objective's defaults)."""
@@ -132,9 +135,9 @@ def screened(sim: Engine, estimated: list[Estimated], workers: int) -> list[str]
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("objects", nargs="+", help="object specifications, e.g. urdfs:669")
-    parser.add_argument("--radius", type=float, default=4.0, help="centres within this of the centroid, px")
-    parser.add_argument("--step", type=float, default=4.0, help="between two centres, px")
-    parser.add_argument("--angle-step", type=float, default=15.0, help="between two closing directions, degrees")
+    parser.add_argument("--radius", type=float, default=SCREEN.radius, help="centres within this of the centroid, px")
+    parser.add_argument("--step", type=float, default=SCREEN.step, help="between two centres, px")
+    parser.add_argument("--angle-step", type=float, default=SCREEN.angle_step, help="between two directions, degrees")
     parser.add_argument("--verify", type=int, default=5, help="best grid grasps verified on fresh samples")
     parser.add_argument("--workers", type=int, default=2, help="processes")
     args = parser.parse_args()

@@ -296,7 +296,7 @@ def test_judging_until_the_first_success_keeps_the_class_and_every_estimate_it_m
     enough = next(k for k in range(len(seen)) if True in seen[: k + 1] and False in seen[: k + 1])
     assert enough < len(drawn) - 1  # the rule has candidates to skip
     judged = [i for i, judgement in enumerate(both.judgements) if judgement is not None]
-    assert sorted(judged) == sorted(drawn[: enough + 1])
+    assert sorted(judged) == sorted(drawn[: enough + 1]) and both.judged_order == tuple(drawn[: enough + 1])
     assert [both.judgements[i].to_dict() for i in judged] == [every.judgements[i].to_dict() for i in judged]
     assert both.object_class is every.object_class
 

@@ -345,15 +345,21 @@ def test_a_crashing_worker_is_recorded_against_its_object_and_the_run_goes_on(tm
 
 
 def test_the_start_is_the_first_failure_of_the_drawn_order_where_candidates_were_judged_in_it():
-    def judged(*successes: bool | None) -> ObjectEvaluation:
+    def judged(*successes: bool | None, seed: int = 0) -> ObjectEvaluation:
+        """The evaluation judging in the drawn order of ``lazily`` at ``seed`` stores (the judged, in that order)."""
         judgements = tuple(None if s is None else SimpleNamespace(success=s) for s in successes)
-        return ObjectEvaluation("urdfs:1", ObjectClass.GRASPABLE, objective="robust", judgements=judgements)
+        drawn = drawn_order(len(successes), object_rng(dataclasses.replace(lazily, seed=seed), "urdfs:1", START_DRAW))
+        order = tuple(i for i in drawn if judgements[i] is not None)
+        return ObjectEvaluation(
+            "urdfs:1", ObjectClass.GRASPABLE, "", objective="robust", judgements=judgements, judged_order=order
+        )
 
     lazily = RunConfig(refine="failed", objective="robust", budget=200)
     assert lazily.judging is Judging.UNTIL_SUCCESS_AND_FAILURE
     fully = dataclasses.replace(lazily, judge_every_candidate=True)
-    evaluation, differs = judged(False, False, True, False, True), 0
+    differs = 0
     for seed in range(40):
+        evaluation = judged(False, False, True, False, True, seed=seed)
         order = drawn_order(5, object_rng(dataclasses.replace(lazily, seed=seed), "urdfs:1", START_DRAW))
         first = next(i for i in order if i in (0, 1, 3))
         assert start_candidate(evaluation, dataclasses.replace(lazily, seed=seed), "urdfs:1") == first
@@ -367,7 +373,10 @@ def test_the_start_is_the_first_failure_of_the_drawn_order_where_candidates_were
     )
     assert start_candidate(judged(True, None, None), lazily, "urdfs:1") is None
     for seed in range(10):
-        assert start_candidate(judged(None, False, True), dataclasses.replace(lazily, seed=seed), "urdfs:1") == 1
+        assert (
+            start_candidate(judged(None, False, True, seed=seed), dataclasses.replace(lazily, seed=seed), "urdfs:1")
+            == 1
+        )
 
 
 def test_progress_line_gives_the_robust_success_under_the_robust_objective():

@@ -80,6 +80,9 @@ class ObjectEvaluation:
         judgements: the objective's judgement of each candidate, same order, when it judges by more than the
             N trials (``robust``: the robust estimates); empty when it judges by them (``paper``). None for a
             candidate left unjudged because the judgements before it were enough (:class:`Judging`).
+        judged_order: the candidates the objective judged one at a time, in the order it judged them
+            (:func:`judging_order` or :func:`drawn_order`, up to the last one needed); empty where it judged
+            them all at once or by the N trials.
     """
 
     object: str
@@ -90,6 +93,7 @@ class ObjectEvaluation:
     seconds: dict[str, float] = field(default_factory=dict)
     objective: str = PaperObjective.name
     judgements: tuple[Judgement | None, ...] = ()
+    judged_order: tuple[int, ...] = ()
 
     @property
     def judged(self) -> tuple[Judgement | None, ...]:
@@ -188,7 +192,7 @@ def evaluate_object(
     seconds["trials"] = time.perf_counter() - started
     started = time.perf_counter()
     context = TrialContext(sim, seed, workers)
-    judgements = _judge(objective, context, results, judging, order_rng)
+    judgements, judged_order = _judge(objective, context, results, judging, order_rng)
     if judgements:
         seconds[objective.name] = time.perf_counter() - started
     judged = judgements or results
@@ -198,7 +202,7 @@ def evaluate_object(
     # The paper's "no candidates" stays visible when the fallback stood in for the published checks.
     reason = "" if labels.has_strict_candidates else f"fallback candidates only ({labels.reason})"
     evaluation = ObjectEvaluation(
-        spec, object_class, reason, candidates, tuple(results), seconds, objective.name, judgements
+        spec, object_class, reason, candidates, tuple(results), seconds, objective.name, judgements, judged_order
     )
     return evaluation, sim, labels
 
@@ -228,22 +232,24 @@ def _judge(
     results: Sequence[GraspResult],
     judging: Judging,
     order_rng: np.random.Generator | None,
-) -> tuple[Judgement | None, ...]:
+) -> tuple[tuple[Judgement | None, ...], tuple[int, ...]]:
     """The objective's judgements of the candidates ``judging`` asks for, None for the others (:class:`Judging`;
-    ``order_rng`` given under :attr:`Judging.UNTIL_SUCCESS_AND_FAILURE`); empty when the objective judges by the N
-    trials."""
+    ``order_rng`` given under :attr:`Judging.UNTIL_SUCCESS_AND_FAILURE`), and the candidates it judged one at a
+    time in the order it judged them; both empty when the objective judges by the N trials."""
     if judging is Judging.EVERY:
-        return objective.judge_candidates(context, results)
+        return objective.judge_candidates(context, results), ()
     drawn = judging is Judging.UNTIL_SUCCESS_AND_FAILURE
     order = drawn_order(len(results), order_rng) if drawn else judging_order(results)
     judgements: list[Judgement | None] = [None] * len(results)
     outcomes: set[bool] = set()
+    judged_order: list[int] = []
     for index in order:
         judged = objective.judge_candidates(context, [results[index]])
         if not judged:
-            return ()
+            return (), ()
         judgements[index] = judged[0]
+        judged_order.append(index)
         outcomes.add(judged[0].success)
         if True in outcomes and (False in outcomes or not drawn):
             break
-    return tuple(judgements)
+    return tuple(judgements), tuple(judged_order)

@@ -50,13 +50,10 @@ def summary_line(record: ObjectRecord) -> str:
     if record.candidates:
         line += f", {sum(c.success for c in record.candidates)}/{len(record.candidates)} candidates succeed"
         robust = [c.robust_p for c in record.candidates if c.robust_p is not None]
-        if len(robust) == len(record.candidates):  # the robust objective classifies by robust success
+        if robust:  # the robust objective classifies by robust success, not by the N trials
             line += f" in all N trials, best robust success p = {max(robust):.2f}"
-        elif robust:  # judged only as far as the run needs (RunConfig.judging)
-            line += (
-                f" in all N trials, best robust success p = {max(robust):.2f} "
-                f"({len(robust)} of {len(record.candidates)} estimated, as many as the run needs)"
-            )
+            if len(robust) < len(record.candidates):  # judged only as far as the run needs (RunConfig.judging)
+                line += f" ({len(robust)} of {len(record.candidates)} estimated, as many as the run needs)"
     for r in record.refinements:
         verdict = "verified success" if r.verified_success else "no verified success"
         first = "never" if r.trials_to_first_success is None else f"after {r.trials_to_first_success}"

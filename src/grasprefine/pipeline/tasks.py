@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 
 from grasprefine.agents import RefinementResult, make_refiner, run_refiner
-from grasprefine.evaluation import Judging, ObjectClass, ObjectEvaluation, drawn_order, evaluate_object
+from grasprefine.evaluation import Judging, ObjectClass, ObjectEvaluation, evaluate_object
 from grasprefine.objectives import Objective
 from grasprefine.objects import object_seed
 from grasprefine.pipeline.config import RefineMode, RunConfig
@@ -134,18 +134,18 @@ def start_candidate(evaluation: ObjectEvaluation, config: RunConfig, name: str) 
 
     Among candidates judged in full (the N trials judge them, or the objective judged every one) the draw is the
     ``integers(len(failed))``-th failed candidate; among candidates judged in a drawn order until a success and
-    a failure (:attr:`~grasprefine.pipeline.config.RunConfig.judging`), it is the order's first
-    failure, the same draw where every candidate failed (:func:`~grasprefine.evaluation.drawn_order`)."""
+    a failure (:attr:`~grasprefine.pipeline.config.RunConfig.judging`), it is the first failure of the order they
+    were judged in (``evaluation.judged_order``), the same draw where every candidate failed
+    (:func:`~grasprefine.evaluation.drawn_order`)."""
     eligible = evaluation.object_class is ObjectClass.UNGRASPABLE_GEOMETRY or (
         config.refine == RefineMode.FAILED and evaluation.object_class is ObjectClass.GRASPABLE
     )
-    judged, draw = evaluation.judged, object_rng(config, name, START_DRAW)
-    failed = [i for i, result in enumerate(judged) if result is not None and not result.success]
+    failed = [i for i, result in enumerate(evaluation.judged) if result is not None and not result.success]
     if not eligible or not failed:
         return None
-    if evaluation.judgements and config.judging is Judging.UNTIL_SUCCESS_AND_FAILURE:
-        return next(i for i in drawn_order(len(judged), draw) if i in failed)
-    return failed[int(draw.integers(len(failed)))]
+    if evaluation.judged_order and config.judging is Judging.UNTIL_SUCCESS_AND_FAILURE:
+        return next(i for i in evaluation.judged_order if i in failed)
+    return failed[int(object_rng(config, name, START_DRAW).integers(len(failed)))]
 
 
 def refine_start(
