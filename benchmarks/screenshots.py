@@ -1,52 +1,46 @@
 """Screenshots of a report as a browser shows it, for the docs: headless Chromium at a laptop's window size.
 
     python benchmarks/screenshots.py runs/demo/report.html docs/figures/report-first-screen.png
-    python benchmarks/screenshots.py runs/demo/report.html docs/figures/report-full.png --height 4200
+    python benchmarks/screenshots.py runs/demo/report.html docs/figures/report-full.png --full-page
 
-Needs a Chromium (Debian: ``apt-get install chromium``); nothing is downloaded. The first screen is what a
-user sees on opening the report (1280 × 900 CSS pixels by default).
+Needs Playwright (``pip install playwright``, not one of the package's dependencies) and a Chromium it drives:
+its own (``playwright install chromium``) or any Chromium or Chrome given with ``--browser``. The page is read
+from disk and nothing else is fetched. The first screen is what a user sees on opening the report (1280 × 900
+CSS pixels by default).
 """
 
 from __future__ import annotations
 
 import argparse
-import shutil
-import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
-BROWSERS = ("chromium", "chromium-browser", "google-chrome")
-"""Executables tried, in order."""
-QUIET = (
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--hide-scrollbars",
-)
-"""Flags for a headless browser that contacts nothing."""
 
-
-def screenshot(page: Path, png: Path, width: int, height: int) -> None:
-    """Write ``png``: ``page`` rendered in a ``width`` × ``height`` window.
+def screenshot(page: Path, png: Path, width: int, height: int, full_page: bool, browser: Path | None) -> None:
+    """Write ``png``: ``page`` rendered in a ``width`` × ``height`` window (the whole page with ``full_page``).
 
     Raises:
-        SystemExit: no browser found, or it failed.
+        SystemExit: Playwright or a browser missing, or the page failed to load.
     """
-    browser = next((found for name in BROWSERS if (found := shutil.which(name))), None)
-    if browser is None:
-        sys.exit(f"error: no browser found ({', '.join(BROWSERS)}); install Chromium")
+    try:
+        from playwright.sync_api import Error, sync_playwright
+    except ImportError:
+        sys.exit("error: screenshots need Playwright: pip install playwright")
     png.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory() as profile:
-        command = [browser, *QUIET, f"--user-data-dir={profile}", f"--window-size={width},{height}"]
-        command += [f"--screenshot={png.resolve()}", page.resolve().as_uri()]
-        done = subprocess.run(command, capture_output=True, text=True, timeout=120, check=False)
-    if done.returncode != 0 or not png.is_file():
-        sys.exit(f"error: {browser} failed: {done.stderr.strip().splitlines()[-1:]}")
+    with sync_playwright() as playwright:
+        try:
+            chromium = playwright.chromium.launch(executable_path=browser)
+        except Error as error:
+            first = str(error).strip().splitlines()[0]
+            sys.exit(f"error: no browser to drive ({first}); run `playwright install chromium` or pass --browser")
+        try:
+            tab = chromium.new_page(viewport={"width": width, "height": height})
+            tab.goto(page.resolve().as_uri(), wait_until="load")
+            tab.screenshot(path=png, full_page=full_page)
+        except Error as error:
+            sys.exit(f"error: {page}: {str(error).strip().splitlines()[0]}")
+        finally:
+            chromium.close()
 
 
 def main() -> None:
@@ -55,10 +49,14 @@ def main() -> None:
     parser.add_argument("png", type=Path, help="the screenshot to write")
     parser.add_argument("--width", type=int, default=1280, help="window width, CSS pixels")
     parser.add_argument("--height", type=int, default=900, help="window height, CSS pixels")
+    parser.add_argument("--full-page", action="store_true", help="the whole page, not only its first screen")
+    parser.add_argument("--browser", type=Path, help="a Chromium or Chrome executable (default: Playwright's own)")
     args = parser.parse_args()
     if not args.page.is_file():
         sys.exit(f"error: {args.page}: no such file")
-    screenshot(args.page, args.png, args.width, args.height)
+    if args.browser is not None and not args.browser.is_file():
+        sys.exit(f"error: --browser {args.browser}: no such file")
+    screenshot(args.page, args.png, args.width, args.height, args.full_page, args.browser)
     print(args.png)
 
 

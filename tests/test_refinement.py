@@ -15,6 +15,7 @@ from typer.testing import CliRunner
 from grasprefine.agents import REFINERS, CEMConfig, DQNConfig, make_refiner, run_refiner
 from grasprefine.agents.base import EpisodeLog
 from grasprefine.agents.baselines import HillClimbRefiner
+from grasprefine.agents.cem_screen import CEMThenScreenConfig, CEMThenScreenRefiner
 from grasprefine.agents.learned import ObjectiveMismatchWarning
 from grasprefine.agents.screen import ScreenConfig, ScreenRefiner
 from grasprefine.cli import app
@@ -150,6 +151,45 @@ def test_the_screen_refiner_looks_over_a_grid_on_the_object_and_evaluates_the_be
     evaluated = [rect for rect, _, _ in result.history[1:]]  # after the start's own evaluation
     assert evaluated == best_first[: len(evaluated)] and result.solved and result.verified_success
     assert result.trials_used == 3 + 8 + 3 * len(evaluated)  # the start, the looks, the evaluations
+
+
+def test_a_limited_block_caps_the_budget_and_its_end_is_not_the_searchs(bar):
+    session = RefinementSession(bar, DEFAULT_START, budget=12)
+    grasps = [GraspRect(320, 250 - 2 * i, 70, 44) for i in range(6)]
+    with session.limited(6):
+        assert session.budget == 6 and session.remaining == 6
+        for grasp in grasps:  # the third does not fit: the block ends there
+            session.evaluate(grasp)
+    assert session.trials_used == 6 and session.evaluations == 2 and session.budget == 12
+    with pytest.raises(BudgetExhaustedError), session.limited(100):  # the session's own budget is the lower one
+        for grasp in grasps[2:]:
+            session.evaluate(grasp)
+    assert session.trials_used == 12 and session.budget == 12
+    with session.limited(None):
+        assert session.budget == 12
+
+
+def test_cem_screen_hands_the_rest_of_the_budget_to_the_screen_only_where_cem_has_not_succeeded(bar):
+    budget = PaperObjective.default_budget
+
+    def refine(config):
+        session = RefinementSession(bar, DEFAULT_START, budget=budget)
+        looked, screen = [], session.screen
+        session.screen = lambda rects, samples: looked.append(session.trials_used) or screen(rects, samples)
+        return run_refiner(CEMThenScreenRefiner(config), session, seed=0), looked
+
+    # CEM kept within a pixel of the failing start: it spends its 15 trials (the start's 3 and four grasps'),
+    # then the screen looks over the bar and rescues it.
+    stuck = CEMConfig(initial_std=(0.5, 0.5, 0.5, 0.5), min_std=(0.5, 0.5, 0.5, 0.5))
+    result, looked = refine(CEMThenScreenConfig(cem=stuck, cem_share=0.05))
+    assert looked == [int(0.05 * budget)] and result.solved and result.verified_success
+    assert all(not success for _, _, success in result.history[: 1 + 4])
+    assert result.trials_used <= budget
+    # The default CEM rescues the bar within its half: no look.
+    result, looked = refine(CEMThenScreenConfig())
+    assert looked == [] and result.solved and result.trials_used <= budget // 2
+    with pytest.raises(ValueError, match="cem_share"):
+        CEMThenScreenConfig(cem_share=1.0)
 
 
 def test_dqn_is_reproducible_by_seed(bar):

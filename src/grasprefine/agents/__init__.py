@@ -21,6 +21,7 @@ from grasprefine.agents.baselines import (
     RandomWalkConfig,
     RandomWalkRefiner,
 )
+from grasprefine.agents.cem_screen import CEMThenScreenConfig, CEMThenScreenRefiner
 from grasprefine.agents.cross_dqn import CrossDQNConfig, CrossDQNRefiner
 from grasprefine.agents.dqn import DQNConfig, DQNRefiner
 from grasprefine.agents.learned import LearnedConfig, LearnedRefiner
@@ -53,6 +54,9 @@ REFINERS: dict[str, RefinerEntry] = {
     "screen": RefinerEntry(
         ScreenRefiner, ScreenConfig, "a grid over the whole object, one cheap look at each, the best looks evaluated"
     ),
+    "cem-screen": RefinerEntry(
+        CEMThenScreenRefiner, CEMThenScreenConfig, "CEM on half the budget, then the screen where it has not succeeded"
+    ),
     "cross-dqn": RefinerEntry(
         CrossDQNRefiner, CrossDQNConfig, "the paper's DQN trained across objects on the crop, adapting on each object"
     ),
@@ -74,6 +78,8 @@ __all__ = [
     "REFINERS",
     "CEMConfig",
     "CEMRefiner",
+    "CEMThenScreenConfig",
+    "CEMThenScreenRefiner",
     "CrossDQNConfig",
     "CrossDQNRefiner",
     "DQNConfig",

@@ -8,12 +8,15 @@ the objective's cache is free (the engine does no work). Every refiner evaluates
 until the first successful grasp, and whether the stop rule was met. A refiner never needs to know the
 objective: a judgement reads alike (``rect``, ``success``, ``score``, ``trials``) under every objective. A
 refiner may also take a cheap look at grasps (:meth:`RefinementSession.screen`, their first trials or samples):
-charged alike, but never the best grasp, a success or the stop rule met.
+charged alike, but never the best grasp, a success or the stop rule met. A search made of stages gives each
+its share of the budget with :meth:`RefinementSession.limited`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -123,6 +126,22 @@ class RefinementSession:
         if len(looks) < len(rects):
             raise BudgetExhaustedError(f"budget of {self.budget} trials spent")
         return [look.judgement for look in looks]
+
+    @contextlib.contextmanager
+    def limited(self, trials: int | None) -> Iterator[None]:
+        """Within the block, the session's budget is at most ``trials`` in all (None: the session's own): one
+        stage of a search that hands the rest of the budget to another. A :class:`BudgetExhaustedError` at that
+        limit ends the block, not the search; the session's own budget holds again after it."""
+        budget = self.budget
+        if trials is not None:
+            self.budget = trials if budget is None else min(budget, trials)
+        try:
+            yield
+        except BudgetExhaustedError:
+            if self.budget == budget:  # the session's own budget is spent: the search ends
+                raise
+        finally:
+            self.budget = budget
 
     def meets_stop(self, result: Judgement) -> bool:
         """Whether a search may end at ``result`` (the objective's stop rule)."""
