@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 
 from grasprefine.agents import REFINERS, CEMConfig, DQNConfig, make_refiner, run_refiner
 from grasprefine.agents.base import EpisodeLog
-from grasprefine.agents.baselines import HillClimbRefiner
+from grasprefine.agents.baselines import CEMRefiner, HillClimbRefiner
 from grasprefine.agents.cem_screen import CEMThenScreenConfig, CEMThenScreenRefiner
 from grasprefine.agents.learned import ObjectiveMismatchWarning
 from grasprefine.agents.screen import ScreenConfig, ScreenRefiner
@@ -153,7 +153,7 @@ def test_the_screen_refiner_looks_over_a_grid_on_the_object_and_evaluates_the_be
     assert result.trials_used == 3 + 8 + 3 * len(evaluated)  # the start, the looks, the evaluations
 
 
-def test_a_limited_block_caps_the_budget_and_its_end_is_not_the_searchs(bar):
+def test_limited_caps_the_budget_for_a_block_and_restores_it(bar):
     session = RefinementSession(bar, DEFAULT_START, budget=12)
     grasps = [GraspRect(320, 250 - 2 * i, 70, 44) for i in range(6)]
     with session.limited(6):
@@ -167,29 +167,48 @@ def test_a_limited_block_caps_the_budget_and_its_end_is_not_the_searchs(bar):
     assert session.trials_used == 12 and session.budget == 12
     with session.limited(None):
         assert session.budget == 12
+    with pytest.raises(RuntimeError), session.limited(3):
+        raise RuntimeError("a stage failed")
+    assert session.budget == 12
+    with pytest.raises(ValueError, match="count of trials"), session.limited(-1):
+        pass
+    unlimited = RefinementSession(bar, DEFAULT_START)
+    with unlimited.limited(3):
+        for grasp in grasps:
+            unlimited.evaluate(grasp)
+    assert unlimited.trials_used == 3 and unlimited.budget is None
 
 
 def test_cem_screen_hands_the_rest_of_the_budget_to_the_screen_only_where_cem_has_not_succeeded(bar):
-    budget = PaperObjective.default_budget
+    budget = 300
 
-    def refine(config):
+    def refine(refiner):
         session = RefinementSession(bar, DEFAULT_START, budget=budget)
         looked, screen = [], session.screen
-        session.screen = lambda rects, samples: looked.append(session.trials_used) or screen(rects, samples)
-        return run_refiner(CEMThenScreenRefiner(config), session, seed=0), looked
+        session.screen = lambda rects, samples: (
+            looked.append((session.trials_used, len(rects))) or screen(rects, samples)
+        )
+        return run_refiner(refiner, session, seed=0), looked
 
     # CEM kept within a pixel of the failing start: it spends its 15 trials (the start's 3 and four grasps'),
-    # then the screen looks over the bar and rescues it.
+    # then the screen looks over the bar, at most 65 % of the 285 trials left, and rescues it.
     stuck = CEMConfig(initial_std=(0.5, 0.5, 0.5, 0.5), min_std=(0.5, 0.5, 0.5, 0.5))
-    result, looked = refine(CEMThenScreenConfig(cem=stuck, cem_share=0.05))
-    assert looked == [int(0.05 * budget)] and result.solved and result.verified_success
-    assert all(not success for _, _, success in result.history[: 1 + 4])
-    assert result.trials_used <= budget
-    # The default CEM rescues the bar within its half: no look.
-    result, looked = refine(CEMThenScreenConfig())
-    assert looked == [] and result.solved and result.trials_used <= budget // 2
+    result, looked = refine(CEMThenScreenRefiner(CEMThenScreenConfig(cem=stuck, cem_share=0.05)))
+    assert looked == [(15, int(0.65 * 285))] and result.solved and result.verified_success
+    assert result.trials_to_first_success > 15  # no success before the screen
+    # The default CEM rescues the bar within its half: no look, the same search as CEM's alone.
+    result, looked = refine(CEMThenScreenRefiner())
+    alone, _ = refine(CEMRefiner())
+    assert looked == [] and result.solved and result.history == alone.history
+    # Without the early stop the screen runs after CEM's half whatever CEM found.
+    result, looked = refine(CEMThenScreenRefiner(CEMThenScreenConfig(early_stop=False)))
+    assert [spent for spent, _ in looked] == [budget // 2] and result.solved  # CEM's 150 trials spent, 3 each
+    config = CEMThenScreenConfig(cem=CEMConfig(early_stop=True), early_stop=False)
+    assert not config.cem.early_stop and not config.screen.early_stop  # the stages stop as the whole does
     with pytest.raises(ValueError, match="cem_share"):
         CEMThenScreenConfig(cem_share=1.0)
+    with pytest.raises(ValueError, match=r"needs cem\.iterations"):
+        run_refiner(CEMThenScreenRefiner(), RefinementSession(bar, DEFAULT_START), seed=0)
 
 
 def test_dqn_is_reproducible_by_seed(bar):

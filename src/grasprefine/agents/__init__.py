@@ -55,7 +55,9 @@ REFINERS: dict[str, RefinerEntry] = {
         ScreenRefiner, ScreenConfig, "a grid over the whole object, one cheap look at each, the best looks evaluated"
     ),
     "cem-screen": RefinerEntry(
-        CEMThenScreenRefiner, CEMThenScreenConfig, "CEM on half the budget, then the screen where it has not succeeded"
+        CEMThenScreenRefiner,
+        CEMThenScreenConfig,
+        "CEM on a share of the budget, then the screen unless CEM met the stop rule",
     ),
     "cross-dqn": RefinerEntry(
         CrossDQNRefiner, CrossDQNConfig, "the paper's DQN trained across objects on the crop, adapting on each object"

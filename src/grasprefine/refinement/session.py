@@ -129,9 +129,17 @@ class RefinementSession:
 
     @contextlib.contextmanager
     def limited(self, trials: int | None) -> Iterator[None]:
-        """Within the block, the session's budget is at most ``trials`` in all (None: the session's own): one
-        stage of a search that hands the rest of the budget to another. A :class:`BudgetExhaustedError` at that
-        limit ends the block, not the search; the session's own budget holds again after it."""
+        """Within the block, the session's budget is at most ``trials`` (simulated trials; under ``robust``,
+        uncertainty samples) counted from the session's start, the start grasp's evaluation included, not the
+        block's own spend (None: the session's own budget): one stage of a search that hands the rest of the
+        budget to another. A :class:`BudgetExhaustedError` at that limit ends the block, not the search; the
+        session's own budget holds again after the block, however it ends.
+
+        Raises:
+            ValueError: ``trials`` negative.
+        """
+        if trials is not None and trials < 0:
+            raise ValueError(f"a session's limit is a count of trials, got {trials}")
         budget = self.budget
         if trials is not None:
             self.budget = trials if budget is None else min(budget, trials)
