@@ -9,6 +9,8 @@ from __future__ import annotations
 import dataclasses
 import json
 
+import cv2
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -16,6 +18,7 @@ from grasprefine.cli import app
 from grasprefine.evaluation import ObjectClass
 from grasprefine.pipeline import RunConfig
 from grasprefine.report import RunSummary, write_report
+from grasprefine.report.figures import overlay
 from grasprefine.report.summary import Table
 from grasprefine.stats import wilson_interval
 from grasprefine.store import (
@@ -260,3 +263,18 @@ def test_objects_labelled_by_the_fallback_are_counted_apart():
 
     rows = [row("a", 0, "fallback"), row("a", 1, "fallback"), row("b", 0, "strict"), row("c", 0, "strict")]
     assert fallback_only([*rows, row("c", 1, "fallback")]) == {"a"}
+
+
+def test_the_views_of_one_objects_grasps_show_the_same_part_of_its_image_at_the_same_scale():
+    ok, png = cv2.imencode(".png", np.full((480, 640, 3), 120, np.uint8))
+    image = png.tobytes()
+    near = (START, BEST)
+    far = (START, GraspRect(420, 300, 40, 60))  # another refiner's best, away from the start
+
+    def shape(start, best, framed):
+        view = overlay(image, start, best, True, 6.0, 10.0, framed)
+        return cv2.imdecode(np.frombuffer(view, np.uint8), cv2.IMREAD_COLOR).shape
+
+    everything = [*near, *far]
+    assert ok and shape(*near, everything) == shape(*far, everything)
+    assert shape(*near, near) != shape(*far, far)  # framed alone, the two views differ

@@ -68,12 +68,14 @@ def object_view(
     numbered: bool = True,
     min_side_px: int = 480,
     centimetre_px: float | None = None,
+    framed: Sequence[GraspRect] | None = None,
 ) -> np.ndarray:
     """The grasps drawn on the part of ``rgb`` around the object and the grasps, magnified by a whole factor
     (nearest-neighbour, so pixels stay visible) until its shorter side reaches ``min_side_px``; with
     ``centimetre_px`` (pixels of ``rgb`` per centimetre, e.g. at the table plane) a 1 cm scale bar in the
-    bottom-left corner."""
-    top, bottom, left, right = crop_box(rgb.shape, rects, mask)
+    bottom-left corner. ``framed`` (default: ``rects``) are the grasps the view must hold: the same ones for
+    several views of one object give them the same part of the image at the same magnification."""
+    top, bottom, left, right = crop_box(rgb.shape, rects if framed is None else framed, mask)
     crop = rgb[top:bottom, left:right]
     scale = max(1, int(np.ceil(min_side_px / max(min(crop.shape[:2]), 1))))
     magnified = cv2.resize(crop, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)

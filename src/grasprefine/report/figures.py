@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
@@ -87,14 +88,28 @@ def trials_histogram(
 
 
 def overlay(
-    image_png: bytes, start: GraspRect, best: GraspRect, verified: bool, jaw_px: float, centimetre_px: float
+    image_png: bytes,
+    start: GraspRect,
+    best: GraspRect,
+    verified: bool,
+    jaw_px: float,
+    centimetre_px: float,
+    framed: Sequence[GraspRect],
 ) -> bytes:
-    """The overhead image around the grasps, magnified: start in red, best in green (verified) or orange, jaws
-    ``jaw_px`` wide and a 1 cm scale bar of ``centimetre_px`` (pixels of the image, at the table plane)."""
+    """The overhead image around ``framed`` (every grasp shown of the object, so its views match), magnified:
+    start in red, best in green (verified) or orange, jaws ``jaw_px`` wide and a 1 cm scale bar of
+    ``centimetre_px`` (pixels of the image, at the table plane)."""
     image = cv2.cvtColor(cv2.imdecode(np.frombuffer(image_png, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
     colours = [(220, 40, 40), (40, 200, 60) if verified else (250, 120, 20)]
     crop = object_view(
-        image, [start, best], jaw_px, colours, numbered=False, min_side_px=240, centimetre_px=centimetre_px
+        image,
+        [start, best],
+        jaw_px,
+        colours,
+        numbered=False,
+        min_side_px=240,
+        centimetre_px=centimetre_px,
+        framed=framed,
     )
     ok, encoded = cv2.imencode(".png", cv2.cvtColor(crop, cv2.COLOR_RGB2BGR))
     return encoded.tobytes() if ok else b""

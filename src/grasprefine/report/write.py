@@ -14,6 +14,7 @@ from grasprefine.pipeline import RefineMode, open_run
 from grasprefine.report.figures import overlay, png_bytes, reward_curves, trials_histogram
 from grasprefine.report.summary import RunSummary, Table, runs_table
 from grasprefine.sim.camera import camera_model
+from grasprefine.types import GraspRect
 from grasprefine.versions import versions_text
 
 _STYLE = (
@@ -91,19 +92,19 @@ def _sections(summary: RunSummary) -> list[_Section]:
             f"same classes as judging them all): {summary.unjudged_candidates:,} candidates after a success were "
             "left without an estimate."
         )
+    unit = judge.budget_unit
     rescued = (
         f"Refined: {refined}, from one failed candidate each, with a budget of {config.budget} simulated "
-        f"{judge.budget_unit} (cache hits free); every refined grasp is verified afresh, on "
-        f"{judge.budget_unit} no search used. "
+        f"{unit} (cache hits free); every refined grasp is verified afresh, on {unit} no search used. "
         + summary.denominator_note()
         + " Robust success and transfer are filled by `grasprefine robustness RUN_DIR` and `grasprefine transfer "
         "RUN_DIR` (sections below)."
     )
     comparison = (
-        "Trials to the first success count the simulated trials until the search first found "
+        f"Simulated {unit} to the first success: those the search spent until it first found "
         f"{judge.first_success}, over the refinements whose best grasp was then verified; the others are counted "
-        "as censored (no verified success within the budget). Trials used count every simulated trial of the "
-        f"search; the stop rule ends a search at {judge.stop_rule}."
+        f"as censored (no verified success within the budget). Simulated {unit} used: all the search spent; "
+        f"the stop rule ends a search at {judge.stop_rule}."
     )
     settings = (
         f"Seed {config.seed} (object sample seed {config.sample_seed}), refiners "
@@ -115,13 +116,13 @@ def _sections(summary: RunSummary) -> list[_Section]:
         (caption, png_bytes(figure))
         for caption, figure in (
             (
-                "Trials to the first success of each verified refinement, per refiner",
+                f"Simulated {unit} to the first success of each verified refinement, per refiner",
                 trials_histogram(
                     summary.refinements,
                     summary.refiners,
                     judge.first_success,
                     {refiner: len(summary.errors_of(refiner)) for refiner in summary.refiners},
-                    judge.budget_unit,
+                    unit,
                 ),
             ),
             (
@@ -151,16 +152,22 @@ def _grasps_section(summary: RunSummary) -> _Section:
     unit = summary.config.make_objective().budget_unit
     jaw_px = metres_to_pixels(camera, summary.config.sim.gripper.pad_size[1], height)
     centimetre_px = metres_to_pixels(camera, 0.01, height)
+    framed: dict[str, list[GraspRect]] = {}  # every grasp shown of an object: its views show the same part
+    for row in summary.refinements:
+        framed.setdefault(row.object, []).extend([row.start, row.best])
     figures = []
     for row in summary.refinements:
         if row.object in images:
             verdict = "verified" if row.verified_success else "not verified"
             caption = f"{row.object} · {row.refiner} · {verdict} · {row.trials_used} {unit} used"
-            picture = overlay(images[row.object], row.start, row.best, row.verified_success, jaw_px, centimetre_px)
+            picture = overlay(
+                images[row.object], row.start, row.best, row.verified_success, jaw_px, centimetre_px, framed[row.object]
+            )
             figures.append((caption, picture))
     text = (
         "Red: the failed candidate a refiner started from; green: its best grasp, verified; orange: its best "
-        "grasp, not verified. Thick sides are the jaws; the bar is 1 cm at the table plane."
+        "grasp, not verified. Thick sides are the jaws; the bar is 1 cm at the table plane. The views of one "
+        "object show the same part of its image at the same scale."
     )
     return _Section("Start and best grasps", text if figures else "", figures=tuple(figures))
 
