@@ -15,7 +15,9 @@ The run folder is only read. Rows go to OUT/rows.jsonl as they finish; a second 
 OUT makes only what is missing (refinements that raised are made again). A Markdown table for
 ``docs/benchmarks.md`` is printed: per refiner and budget, how many of the run's refined objects (for
 ``refine = ungraspable`` its objects ungraspable by geometry) verify a success, beside the run's own rate at
-its budget on the same objects; a refinement that raised counts in the denominator as not verified.
+its budget on the same objects, how many met the stop rule, which were not verified (with their verified
+robust success) and the samples spent in all; a refinement that raised counts in the denominator as not
+verified.
 """
 
 from __future__ import annotations
@@ -68,6 +70,12 @@ def _refine(job: tuple[RunConfig, str, GraspRect, str, int]) -> dict[str, Any]:
     except Exception as error:  # one failure is recorded against its refinement; the others go on
         return record | {"error": f"{type(error).__name__}: {error}"}
     return record | dataclasses.asdict(RefinementRow.of(result)) | {"setup_s": setup_s}
+
+
+def _missed(row: dict[str, Any]) -> str:
+    """A refinement not verified: its object, with its verified robust success where it has one."""
+    p = row.get("verify_p")
+    return row["object"] if p is None else f"{row['object']} ({p:.2f})"
 
 
 def _read_rows(rows_file: Path) -> list[dict[str, Any]]:
@@ -157,9 +165,10 @@ def main() -> None:
     print()
     print(
         f"| refiner | budget ({unit}) | rescued: verified / refined objects [95 % CI] | the run's own at its budget "
-        f"{config.budget}, same objects | median {unit} used (search) | median wall per refinement (s) | raised |"
+        f"{config.budget}, same objects | met the stop rule / refined | not verified (verified p) | median {unit} "
+        f"used (search) | {unit} in all (search, centre, verification) | median wall per refinement (s) | raised |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     mismatches: list[str] = []
     compared = 0
     for refiner, budget in wanted:
@@ -175,7 +184,14 @@ def main() -> None:
             own_text = "– (not in the run)"
         used = statistics.median(r["trials_used"] for r in mine) if mine else "–"
         wall = f"{statistics.median(r['wall_s'] for r in mine):.1f}" if mine else "–"
-        print(f"| {refiner} | {budget} | {rate(verified, total)} | {own_text} | {used} | {wall} | {len(failed)} |")
+        solved = f"{sum(r['solved'] for r in mine)}/{total}"
+        missed = ", ".join(_missed(r) for r in mine if not r["verified_success"]) or "–"
+        # Under paper the verification is the N fresh trials (no verify_samples column).
+        spent = sum(r["trials_used"] + r["centre_trials_used"] + (r["verify_samples"] or config.trials) for r in mine)
+        print(
+            f"| {refiner} | {budget} | {rate(verified, total)} | {own_text} | {solved} | {missed} | {used} | "
+            f"{spent:,} | {wall} | {len(failed)} |"
+        )
         if args.check and budget == config.budget and refiner in config.refiners:
             for r in mine:
                 run_row = dataclasses.asdict(stored[(r["object"], refiner)])
