@@ -185,8 +185,12 @@ def main() -> None:
         used = statistics.median(r["trials_used"] for r in mine) if mine else "–"
         wall = f"{statistics.median(r['wall_s'] for r in mine):.1f}" if mine else "–"
         solved = f"{sum(r['solved'] for r in mine)}/{total}"
-        missed = ", ".join(_missed(r) for r in mine if not r["verified_success"]) or "–"
-        # Under paper the verification is the N fresh trials (no verify_samples column).
+        missed = ", ".join(
+            [*(_missed(r) for r in mine if not r["verified_success"]), *(f"{e['object']} (raised)" for e in failed)]
+        )
+        missed = missed or "–"
+        # Under paper the verification is the N fresh trials (no verify_samples column); a refinement that raised
+        # left no count.
         spent = sum(r["trials_used"] + r["centre_trials_used"] + (r["verify_samples"] or config.trials) for r in mine)
         print(
             f"| {refiner} | {budget} | {rate(verified, total)} | {own_text} | {solved} | {missed} | {used} | "

@@ -18,7 +18,6 @@ from grasprefine.cli import app
 from grasprefine.evaluation import ObjectClass
 from grasprefine.pipeline import RunConfig
 from grasprefine.report import RunSummary, write_report
-from grasprefine.report.figures import overlay
 from grasprefine.report.summary import Table
 from grasprefine.stats import wilson_interval
 from grasprefine.store import (
@@ -265,16 +264,30 @@ def test_objects_labelled_by_the_fallback_are_counted_apart():
     assert fallback_only([*rows, row("c", 1, "fallback")]) == {"a"}
 
 
-def test_the_views_of_one_objects_grasps_show_the_same_part_of_its_image_at_the_same_scale():
-    ok, png = cv2.imencode(".png", np.full((480, 640, 3), 120, np.uint8))
-    image = png.tobytes()
-    near = (START, BEST)
-    far = (START, GraspRect(420, 300, 40, 60))  # another refiner's best, away from the start
-
-    def shape(start, best, framed):
-        view = overlay(image, start, best, True, 6.0, 10.0, framed)
-        return cv2.imdecode(np.frombuffer(view, np.uint8), cv2.IMREAD_COLOR).shape
-
-    everything = [*near, *far]
-    assert ok and shape(*near, everything) == shape(*far, everything)
-    assert shape(*near, near) != shape(*far, far)  # framed alone, the two views differ
+def test_the_views_of_one_objects_grasps_show_the_same_part_of_its_image_at_the_same_scale(tmp_path):
+    rows, cols = np.mgrid[0:480, 0:640]
+    gradient = np.dstack([cols % 256, rows % 256, (cols // 256) * 100]).astype(np.uint8)  # a pixel names its place
+    png = cv2.imencode(".png", gradient)[1].tobytes()
+    config = RunConfig(objects=3, refiners=("cem", "dqn"), refine="failed")
+    store = ResultStore(tmp_path / "results.sqlite")
+    store.set_meta("config", json.dumps(config.to_dict(), sort_keys=True))
+    (tmp_path / "config.json").write_text(json.dumps(config.to_dict(), indent=2))
+    far = dataclasses.replace(_refinement("a", "dqn", False), **rect_columns(GraspRect(420, 300, 40, 60), "best_"))
+    store.add(
+        ObjectRecord(
+            "a", 0, ObjectClass.UNGRASPABLE_GEOMETRY, image_png=png, refinements=[_refinement("a", "cem", True), far]
+        )
+    )
+    store.add(ObjectRecord("b", 1, ObjectClass.GRASPABLE, image_png=png, refinements=[_refinement("b", "cem", True)]))
+    store.add(ObjectRecord("c", 2, ObjectClass.GRASPABLE, refinements=[_refinement("c", "cem", True)]))  # no image
+    store.close()
+    markdown = write_report(tmp_path)[0].read_text()
+    views = {}
+    for line in markdown.splitlines():
+        if line.startswith("![") and " · " in line:
+            caption, file = line[2:].split("](")
+            image = cv2.imread(str(tmp_path / file.rstrip(")")))
+            views[tuple(caption.split(" · ")[:2])] = (image.shape, image[0, 0].tolist())
+    assert set(views) == {("a", "cem"), ("a", "dqn"), ("b", "cem")}
+    assert views["a", "cem"] == views["a", "dqn"]  # the same size, from the same corner of the image
+    assert views["b", "cem"] != views["a", "cem"]  # b's view holds only its own grasps: a smaller part
