@@ -11,6 +11,9 @@ requires every column but the wall time to be equal.
     python benchmarks/rerefine.py --run runs/default300 --refiners cem:3000 learned:3000 --workers 2 \\
         --out out/rerefine-300
 
+``--seed-as NAME`` seeds every refiner as the run seeded NAME: a refiner the run did not use, seeded as the
+first of the run's list, refines as it would in a new run that lists it first.
+
 The run folder is only read. Rows go to OUT/rows.jsonl as they finish; a second call with the same run and
 OUT makes only what is missing (refinements that raised are made again). A Markdown table for
 ``docs/benchmarks.md`` is printed: per refiner and budget, how many of the run's refined objects (for
@@ -91,13 +94,15 @@ def _read_rows(rows_file: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def _claim_out(out: Path, run: Path, config: RunConfig) -> None:
-    """Record which run ``out`` belongs to, or refuse an ``out`` that holds another run's rows."""
+def _claim_out(out: Path, run: Path, config: RunConfig, seed_as: str | None) -> None:
+    """Record which run (and ``--seed-as``) ``out`` belongs to, or refuse an ``out`` that holds other rows."""
     settings = json.dumps(config.to_dict(), sort_keys=True)
     source = {"run": str(run.resolve()), "settings_digest": hashlib.sha256(settings.encode()).hexdigest()[:16]}
+    if seed_as is not None:
+        source["seed_as"] = seed_as
     claimed = out / "source.json"
     if claimed.exists() and json.loads(claimed.read_text()) != source:
-        sys.exit(f"error: {out} holds the refinements of another run ({claimed}); use a new --out")
+        sys.exit(f"error: {out} holds the refinements of another run or --seed-as ({claimed}); use a new --out")
     out.mkdir(parents=True, exist_ok=True)
     claimed.write_text(json.dumps(source, indent=2) + "\n")
 
@@ -108,6 +113,12 @@ def main() -> None:
     parser.add_argument("--refiners", type=parse_refiner, nargs="+", required=True, help="NAME or NAME:BUDGET")
     parser.add_argument("--objects", nargs="*", help="only these of the run's refined objects")
     parser.add_argument("--workers", type=int, default=2, help="refinements run side by side (processes)")
+    parser.add_argument(
+        "--seed-as",
+        metavar="NAME",
+        help="seed every refiner as the run seeds NAME (e.g. a refiner the run did not use with the seed of the one "
+        "that came first, as a new run listing it first would)",
+    )
     parser.add_argument("--check", action="store_true", help="require the run's rows where refiner and budget match")
     parser.add_argument("--out", type=Path, required=True, help="folder of rows.jsonl")
     args = parser.parse_args()
@@ -137,13 +148,19 @@ def main() -> None:
         except ValueError as error:
             parser.error(f"--refiners {refiner}:{budget}: {error}")
     order = list(dict.fromkeys([*config.refiners, *(refiner for refiner, _ in wanted)]))
+    if args.seed_as is not None and args.seed_as not in order:
+        parser.error(f"--seed-as {args.seed_as}: neither a refiner of the run ({', '.join(config.refiners)}) nor given")
 
-    _claim_out(args.out, args.run, config)
+    def place(refiner: str) -> int:
+        """The refiner's place in the run's list, which its seed is drawn for (``--seed-as``: that refiner's)."""
+        return order.index(refiner if args.seed_as is None else args.seed_as) + 1
+
+    _claim_out(args.out, args.run, config, args.seed_as)
     rows_file = args.out / "rows.jsonl"
     rows = [r for r in _read_rows(rows_file) if "error" not in r]
     done = {(r["object"], r["refiner"], r["budget"]) for r in rows}
     jobs = [
-        (settings[budget], name, starts[name], refiner, order.index(refiner) + 1)
+        (settings[budget], name, starts[name], refiner, place(refiner))
         for refiner, budget in wanted
         for name in objects
         if (name, refiner, budget) not in done
