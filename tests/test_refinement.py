@@ -7,6 +7,7 @@ import dataclasses
 import json
 import math
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -22,7 +23,7 @@ from grasprefine.cli import app
 from grasprefine.envs import DEFAULT_OBJECT, DEFAULT_START
 from grasprefine.objectives.paper import PaperObjective, ResultCache, cache_key
 from grasprefine.objectives.robust import RobustConfig, RobustObjective
-from grasprefine.plots import refinement_figure
+from grasprefine.plots import refinement_figure, verdict_colour
 from grasprefine.refinement import (
     ACTION_DELTAS,
     ACTION_NAMES,
@@ -35,7 +36,8 @@ from grasprefine.refinement import (
     RefinementSession,
 )
 from grasprefine.sim import GraspSimulator
-from grasprefine.types import GraspRect
+from grasprefine.types import GraspRect, GraspResult, Outcome, TrialResult, WorldGrasp
+from grasprefine.viz import OUTCOME_COLOURS
 
 
 @pytest.fixture(scope="module")
@@ -247,6 +249,22 @@ def test_a_result_dates_every_evaluation_and_episode_end_in_trials_and_the_figur
     assert curve.get_xlabel() == "simulated trials spent by the search"
     robust = refinement_figure(dataclasses.replace(result, objective="robust"), bar).axes[0]
     assert robust.get_xlabel() == "simulated uncertainty samples spent by the search"
+
+
+def test_a_grasp_is_drawn_in_the_colour_of_its_verdict_and_how_it_held_or_failed():
+    def trial(outcome, score):
+        success = outcome in (Outcome.LIFTED_STABLE, Outcome.LIFTED_ROTATED)
+        return TrialResult(success, outcome, 0.0, score, 0.1, 0.1, 0.02, True)
+
+    stable, rotated = trial(Outcome.LIFTED_STABLE, 0.99), trial(Outcome.LIFTED_ROTATED, 0.8)
+    dropped, pushed = trial(Outcome.DROPPED, -0.5), trial(Outcome.NO_LIFT, -1.0)
+    rect, world = GraspRect(320, 240, 0, 40), WorldGrasp((0.0, 0.0, 0.02), 0.0, 0.04, 0.1, False, 0.04, 0.0)
+    assert verdict_colour(GraspResult(rect, world, (stable, stable))) == OUTCOME_COLOURS[Outcome.LIFTED_STABLE]
+    assert verdict_colour(GraspResult(rect, world, (stable, rotated))) == OUTCOME_COLOURS[Outcome.LIFTED_ROTATED]
+    assert verdict_colour(GraspResult(rect, world, (stable, dropped, pushed))) == OUTCOME_COLOURS[Outcome.NO_LIFT]
+    # A robust success (p̂ at the target or above) with a failed sample among them is drawn as the success it is.
+    robust = SimpleNamespace(success=True, trials=(stable,) * 9 + (pushed,))
+    assert verdict_colour(robust) == OUTCOME_COLOURS[Outcome.LIFTED_STABLE]
 
 
 @pytest.mark.parametrize("name", sorted(REFINERS))

@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 
 from grasprefine.agents import RefinementResult
 from grasprefine.geometry import metres_to_pixels
-from grasprefine.objectives import make_objective
+from grasprefine.objectives import Judgement, make_objective
 from grasprefine.sim import Engine
 from grasprefine.types import GraspRect
 from grasprefine.viz import OUTCOME_COLOURS, crop_box, draw_grasps
@@ -23,6 +23,18 @@ def middle_grasp(result: RefinementResult) -> GraspRect:
     half = result.history[: max(1, len(result.history) // 2)]
     rect, _, _ = max(half, key=lambda item: (item[2], item[1]))
     return GraspRect(*rect)
+
+
+MIDDLE_COLOUR = (30, 144, 255)
+"""RGB colour of the figure's middle grasp (not judged on its own)."""
+
+
+def verdict_colour(grasp: Judgement) -> tuple[int, int, int]:
+    """A judged grasp's colour: where it succeeded (under ``robust``: p̂ at the target or above, some samples
+    failing), the outcome of its worst successful trial (green, or yellow where it held the object rotated);
+    else its worst trial's (how it failed)."""
+    trials = [trial for trial in grasp.trials if trial.success] if grasp.success else grasp.trials
+    return OUTCOME_COLOURS[min(trials, key=lambda trial: trial.score).outcome]
 
 
 def refinement_figure(result: RefinementResult, sim: Engine) -> Figure:
@@ -68,7 +80,7 @@ def refinement_figure(result: RefinementResult, sim: Engine) -> Figure:
     top, bottom, left, right = crop_box(sim.image.rgb.shape, [rect for _, rect, _ in panels], sim.image.mask)
     for column, (title, rect, grasp) in enumerate(panels):
         axis = figure.add_subplot(grid[1, column])
-        colour = (30, 144, 255) if grasp is None else OUTCOME_COLOURS[min(grasp.trials, key=lambda t: t.score).outcome]
+        colour = MIDDLE_COLOUR if grasp is None else verdict_colour(grasp)
         drawn = draw_grasps(sim.image.rgb, [rect], jaw, [colour], numbered=False)
         axis.imshow(drawn[top:bottom, left:right])
         bar_y = (bottom - top) * 0.94
