@@ -153,6 +153,10 @@ def test_the_screen_refiner_looks_over_a_grid_on_the_object_and_evaluates_the_be
     evaluated = [rect for rect, _, _ in result.history[1:]]  # after the start's own evaluation
     assert evaluated == best_first[: len(evaluated)] and result.solved and result.verified_success
     assert result.trials_used == 3 + 8 + 3 * len(evaluated)  # the start, the looks, the evaluations
+    assert result.look_spans == ((3, 11, 8),)  # after the start's 3 trials, 8 looks of one trial each
+    curve = refinement_figure(result, bar).axes[0]
+    (span,) = [patch for patch in curve.patches if patch.get_gid() == "looks"]
+    assert span.get_label() == "cheap looks (8 grasps, 8 trials)" and span.get_x() == 3 and span.get_width() == 8
 
 
 def test_limited_caps_the_budget_for_a_block_and_restores_it(bar):

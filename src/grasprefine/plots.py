@@ -43,7 +43,7 @@ def refinement_figure(result: RefinementResult, sim: Engine) -> Figure:
     Top: the score of every evaluated grasp (successful ones filled) against the simulated trials (in the unit of
     the result's objective's budget) spent when it was judged, the best score so far as a line, and, for a search
     of several episodes, each episode's end and its average reward (the paper's Fig. 4/5 curve on the same
-    axis)."""
+    axis), and a shaded span where the search took cheap looks (``look_spans``)."""
     unit = make_objective(result.objective).budget_unit
     figure = Figure(figsize=(10, 5.6), layout="constrained")
     grid = figure.add_gridspec(2, 3, height_ratios=[1.0, 1.0])
@@ -54,6 +54,11 @@ def refinement_figure(result: RefinementResult, sim: Engine) -> Figure:
     curve.step(spent, np.maximum.accumulate(scores), where="post", color="tab:blue", label="best score so far")
     curve.plot(spent[~succeeded], scores[~succeeded], "o", mfc="none", color="0.45", ms=4, label="evaluated grasp")
     curve.plot(spent[succeeded], scores[succeeded], "o", color="tab:green", ms=4, label="evaluated grasp, success")
+    looked = sum(grasps for _, _, grasps in result.look_spans)
+    looks_cost = sum(end - begin for begin, end, _ in result.look_spans)
+    for index, (begin, end, _) in enumerate(result.look_spans):
+        label = f"cheap looks ({looked} grasps, {looks_cost} {unit})" if index == 0 else None
+        curve.axvspan(begin, end, color="tab:purple", alpha=0.12, lw=0, gid="looks", label=label)
     if len(result.episode_ends) > 1:
         begins = [0, *result.episode_ends[:-1]]
         for index, (begin, end) in enumerate(zip(begins, result.episode_ends, strict=True)):

@@ -66,6 +66,8 @@ class RefinementResult(SearchCounts):
         history_trials: the search's simulated trials after each evaluation of ``history`` (cumulative; a
             cache hit adds none).
         episode_ends: the search's simulated trials when each episode of ``episode_rewards`` ended.
+        look_spans: each cheap look of the search (:meth:`~grasprefine.refinement.RefinementSession.screen`):
+            its simulated trials before and after, and the grasps looked at.
         verification: the best grasp re-run with N fresh trials (perturbations never used in the search);
             under ``robust`` its estimate over ``verify_samples`` fresh uncertainty samples.
         objective: the name of the search's objective (``paper`` or ``robust``).
@@ -95,6 +97,7 @@ class RefinementResult(SearchCounts):
     verification_record: dict[str, Any] = field(default_factory=dict)
     history_trials: tuple[int, ...] = ()
     episode_ends: tuple[int, ...] = ()
+    look_spans: tuple[tuple[int, int, int], ...] = ()
 
     @property
     def verified_success(self) -> bool:
@@ -138,6 +141,7 @@ class RefinementResult(SearchCounts):
             ],
             "history_trials": list(self.history_trials),
             "episode_ends": list(self.episode_ends),
+            "look_spans": [list(span) for span in self.look_spans],
         }
 
 
@@ -205,4 +209,5 @@ def run_refiner(refiner: Refiner, session: RefinementSession, seed: int = 0, ver
         verification_record={} if verification is None else objective.verification_columns(verification),
         history_trials=tuple(e.trials_used for e in session.history),
         episode_ends=tuple(log.ends),
+        look_spans=tuple(session.look_spans),
     )

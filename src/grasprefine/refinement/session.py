@@ -58,6 +58,10 @@ class RefinementSession:
         workers: threads for the trials of one batch (None: one per core).
         cache: the objective's cache (``objective.new_cache()`` when None; share one between sessions of one
             object and objective to reuse results).
+
+    It keeps what the search spent as it goes: ``trials_used``, ``evaluations``, ``cache_hits``, ``best``,
+    ``history`` (every evaluation) and ``look_spans`` (each :meth:`screen`: its trials before and after, and
+    the grasps looked at).
     """
 
     simulator: Engine
@@ -73,6 +77,7 @@ class RefinementSession:
     trials_to_first_success: int | None = None
     best: Judgement | None = None
     history: list[Evaluation] = field(default_factory=list)
+    look_spans: list[tuple[int, int, int]] = field(default_factory=list)
     started: float = field(default_factory=time.perf_counter)
 
     def __post_init__(self) -> None:
@@ -122,7 +127,9 @@ class RefinementSession:
         a success or the stop rule met (:meth:`~grasprefine.objectives.Objective.screen`). Raises
         :class:`BudgetExhaustedError` as :meth:`evaluate_batch` does, after charging the looks that fit."""
         looks = self.objective.screen(self.context, rects, samples, self.cache, self.remaining)
+        before = self.trials_used
         self.trials_used += sum(look.simulated for look in looks)
+        self.look_spans.append((before, self.trials_used, len(looks)))
         if len(looks) < len(rects):
             raise BudgetExhaustedError(f"budget of {self.budget} trials spent")
         return [look.judgement for look in looks]
