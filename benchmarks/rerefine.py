@@ -37,7 +37,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
-from grasprefine.agents import REFINERS
+from grasprefine.agents import parse_refiner_budget
 from grasprefine.pipeline import RunConfig, open_run
 from grasprefine.pipeline.tasks import refine_start
 from grasprefine.report.summary import rate
@@ -51,12 +51,10 @@ UNCHECKED = ("wall_s",)
 
 def parse_refiner(text: str) -> tuple[str, int | None]:
     """``NAME`` or ``NAME:BUDGET`` (budget None: the run's)."""
-    name, _, budget = text.partition(":")
-    if name not in REFINERS:
-        raise argparse.ArgumentTypeError(f"{text!r}: no refiner {name!r}; choose one of {', '.join(REFINERS)}")
-    if budget and not (budget.isdigit() and int(budget) > 0):
-        raise argparse.ArgumentTypeError(f"{text!r}: the budget must be a positive whole number")
-    return name, int(budget) if budget else None
+    try:
+        return parse_refiner_budget(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def _refine(job: tuple[RunConfig, str, GraspRect, str, int]) -> dict[str, Any]:

@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 from learned_vs_search import median_censored, unseen_objects
 
-from grasprefine.agents import make_refiner, run_refiner
+from grasprefine.agents import make_refiner, parse_refiner_budget, run_refiner
 from grasprefine.agents.learned import LearnedConfig
 from grasprefine.datasets import sha256
 from grasprefine.evaluation import evaluate_object
@@ -174,10 +174,11 @@ def table(rows: list[dict], refiners: list[tuple[str, int]]) -> list[str]:
 
 
 def _refiner_budget(text: str) -> tuple[str, int]:
-    name, _, budget = text.partition(":")
-    if not budget.isdigit() or int(budget) < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: write NAME:BUDGET, e.g. cem:1000")
-    return name, int(budget)
+    try:
+        name, budget = parse_refiner_budget(text, budget_required=True)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return name, budget
 
 
 def main() -> None:

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from grasprefine.agents import REFINERS, CEMConfig, DQNConfig, make_refiner, run_refiner
+from grasprefine.agents import REFINERS, CEMConfig, DQNConfig, make_refiner, parse_refiner_budget, run_refiner
 from grasprefine.agents.base import EpisodeLog
 from grasprefine.agents.baselines import CEMRefiner, HillClimbRefiner
 from grasprefine.agents.cem_screen import CEMThenScreenConfig, CEMThenScreenRefiner
@@ -326,6 +326,21 @@ def test_unknown_refiner_and_a_wrong_config_are_refused():
         make_refiner("genetic")
     with pytest.raises(TypeError, match="DQNConfig"):
         make_refiner("dqn", CEMConfig())
+
+
+def test_a_refiner_at_a_budget_is_read_from_one_command_line_word():
+    assert parse_refiner_budget("cem-screen:2000") == ("cem-screen", 2000)
+    assert parse_refiner_budget("learned") == ("learned", None)
+    for text, problem in (
+        ("genetic:100", "no refiner 'genetic'"),
+        ("cem:0", "positive whole number"),
+        ("cem:1e3", "positive whole number"),
+        ("cem:", "positive whole number"),
+    ):
+        with pytest.raises(ValueError, match=problem):
+            parse_refiner_budget(text)
+    with pytest.raises(ValueError, match="write NAME:BUDGET"):
+        parse_refiner_budget("cem", budget_required=True)
 
 
 @pytest.mark.parametrize("name", sorted(REFINERS))

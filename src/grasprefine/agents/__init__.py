@@ -76,6 +76,24 @@ def make_refiner(name: str, config: Any | None = None) -> Refiner:
     return entry.refiner(config)
 
 
+def parse_refiner_budget(text: str, budget_required: bool = False) -> tuple[str, int | None]:
+    """``NAME`` or ``NAME:BUDGET`` as a command line writes one refiner at one budget (samples or trials, a
+    positive whole number; None where ``text`` gives none).
+
+    Raises:
+        ValueError: ``NAME`` is no registered refiner, the budget is not a positive whole number, or it is
+            missing where ``budget_required``.
+    """
+    name, colon, budget = text.partition(":")
+    if name not in REFINERS:
+        raise ValueError(f"{text!r}: no refiner {name!r}; choose one of {', '.join(REFINERS)}")
+    if budget_required and not colon:
+        raise ValueError(f"{text!r}: write NAME:BUDGET, e.g. cem:1000")
+    if colon and not (budget.isdigit() and int(budget) > 0):
+        raise ValueError(f"{text!r}: the budget must be a positive whole number")
+    return name, int(budget) if colon else None
+
+
 __all__ = [
     "REFINERS",
     "CEMConfig",
@@ -99,5 +117,6 @@ __all__ = [
     "ScreenConfig",
     "ScreenRefiner",
     "make_refiner",
+    "parse_refiner_budget",
     "run_refiner",
 ]
