@@ -13,13 +13,14 @@ are the same.
 Refinements: each refiner refines each start once, in a fresh session (its own cache and ``--threads``
 simulator threads, 1 by default; ``--workers`` refinements side by side; ``--workers 1 --threads 2`` times one
 refinement on two cores, as ``grasprefine refine`` runs it) with the budget after its colon (samples, cache
-hits free), the objective's early stop and centre phase (``--centre-budget``). Its final grasp is then verified
+hits free), the objective's early stop, centre phase (``--centre-budget``) and confirmation of an accepted grasp
+on fresh samples (``--no-confirm`` turns it off). Its final grasp is then verified
 on the objective's fresh samples (50, p ≥ 0.9 by default; never used by a search). Samples are the start's
 estimate, the search's and the centre phase's; the wall time is the refinement's (search and centre), without
 the verification. Every row is appended to ``OUT/rows.jsonl`` as it finishes, with the settings digest, the
-centre budget, the threads, the learned refiner's ``--learned-fallback`` and (the learned refiner's and the
-cross-object DQN's) the digest of its model file, so an interrupted run resumes where it stopped and never
-mixes other settings in.
+centre budget, the threads, the confirmation, the learned refiner's ``--learned-fallback`` and (the learned
+refiner's and the cross-object DQN's) the digest of its model file, so an interrupted run resumes where it
+stopped and never mixes other settings in.
 
 Prints one Markdown row per refiner: refinements, searches that met the stop rule, verified robust successes
 (with the Wilson interval), the median samples to a verified success (a refinement that does not verify
@@ -51,7 +52,7 @@ from grasprefine.sim import GraspSimulator, SimConfig
 from grasprefine.stats import wilson_interval
 from grasprefine.types import GraspRect
 
-VARIANT_DEFAULTS = {"threads": 1, "learned_fallback": None}
+VARIANT_DEFAULTS = {"threads": 1, "learned_fallback": None, "confirm": True}
 """What a row written before an option existed was made with."""
 
 
@@ -69,13 +70,14 @@ class Settings:
     model: str | None
     threads: int
     learned_fallback: int | None
+    confirm: bool = True
 
     @property
     def sim_config(self) -> SimConfig:
         return SimConfig(world=self.world)
 
     def objective(self):
-        return make_objective("robust", RobustConfig(centre_budget=self.centre_budget))
+        return make_objective("robust", RobustConfig(centre_budget=self.centre_budget, confirm=self.confirm))
 
 
 def model_digests(path: str | None, world: str) -> dict[str, str]:
@@ -197,6 +199,11 @@ def main() -> None:
         metavar="SAMPLES",
         help="the learned refiner's fallback_after: CEM takes over after this many samples (default: none)",
     )
+    parser.add_argument(
+        "--no-confirm",
+        action="store_true",
+        help="the objective's confirm off: a search's accepted grasp is not estimated again on fresh samples",
+    )
     parser.add_argument("--workers", type=int, default=2, help="refinements run side by side (processes)")
     parser.add_argument("--threads", type=int, default=1, help="simulator threads of each refinement")
     parser.add_argument("--out", type=Path, required=True, help="folder of starts-WORLD.json and rows.jsonl")
@@ -206,7 +213,9 @@ def main() -> None:
         parser.error("--workers and --threads must be at least 1")
     if args.learned_fallback is not None and args.learned_fallback < 1:
         parser.error(f"--learned-fallback {args.learned_fallback}: must be a positive sample count")
-    settings = Settings(args.world, args.centre_budget, args.model, args.threads, args.learned_fallback)
+    settings = Settings(
+        args.world, args.centre_budget, args.model, args.threads, args.learned_fallback, not args.no_confirm
+    )
     args.out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     context = multiprocessing.get_context("spawn")  # this process may hold a GL context: no fork
@@ -232,6 +241,7 @@ def main() -> None:
             "centre_budget": args.centre_budget,
             "threads": args.threads,
             "learned_fallback": args.learned_fallback,
+            "confirm": not args.no_confirm,
         }
         models = model_digests(args.model, args.world)
         done = [
@@ -259,6 +269,7 @@ def main() -> None:
         f"{len(objects)} test objects in the {args.world} world (robust objective): "
         f"{sum(s['candidates'] > 0 for s in counts)} with candidates, {len(starts)} with a failed one "
         f"(collected in {collected:.0f} s); centre budget {args.centre_budget}; "
+        f"confirmation {'on' if settings.confirm else 'off'}; "
         f"total {time.perf_counter() - started:.0f} s with {args.workers} processes of {args.threads} simulator "
         f"thread{'s' * (args.threads != 1)}"
     )
