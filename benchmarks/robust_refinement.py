@@ -13,14 +13,14 @@ are the same.
 Refinements: each refiner refines each start once, in a fresh session (its own cache and ``--threads``
 simulator threads, 1 by default; ``--workers`` refinements side by side; ``--workers 1 --threads 2`` times one
 refinement on two cores, as ``grasprefine refine`` runs it) with the budget after its colon (samples, cache
-hits free), the objective's early stop, centre phase (``--centre-budget``) and confirmation of an accepted grasp
-on fresh samples (``--no-confirm`` turns it off). Its final grasp is then verified
-on the objective's fresh samples (50, p ≥ 0.9 by default; never used by a search). Samples are the start's
-estimate, the search's and the centre phase's; the wall time is the refinement's (search and centre), without
-the verification. Every row is appended to ``OUT/rows.jsonl`` as it finishes, with the settings digest, the
-centre budget, the threads, the confirmation, the learned refiner's ``--learned-fallback`` and (the learned
-refiner's and the cross-object DQN's) the digest of its model file, so an interrupted run resumes where it
-stopped and never mixes other settings in.
+hits free), the objective's early stop, centre phase (``--centre-budget``) and confirmation on fresh samples of
+a search's robust success and of the centre phase's last grasp (``--no-confirm`` turns it off). Its final
+grasp is then verified on the objective's fresh samples (50, p ≥ 0.9 by default; never used by a search).
+Samples are the start's estimate, the search's and the centre phase's; the wall time is the refinement's
+(search and centre), without the verification. Every row is appended to ``OUT/rows.jsonl`` as it finishes,
+with the settings digest, the centre budget, the threads, the confirmation, the learned refiner's
+``--learned-fallback`` and (the learned refiner's and the cross-object DQN's) the digest of its model file, so
+an interrupted run resumes where it stopped and never mixes other settings in.
 
 Prints one Markdown row per refiner: refinements, searches that met the stop rule, verified robust successes
 (with the Wilson interval), the median samples to a verified success (a refinement that does not verify
@@ -180,6 +180,7 @@ def _refiner_budget(text: str) -> tuple[str, int]:
         name, budget = parse_refiner_budget(text, budget_required=True)
     except ValueError as error:
         raise argparse.ArgumentTypeError(str(error)) from None
+    assert budget is not None  # required above
     return name, budget
 
 
@@ -202,7 +203,7 @@ def main() -> None:
     parser.add_argument(
         "--no-confirm",
         action="store_true",
-        help="the objective's confirm off: a search's accepted grasp is not estimated again on fresh samples",
+        help="the objective's confirm off: a search's robust success is not estimated again on fresh samples",
     )
     parser.add_argument("--workers", type=int, default=2, help="refinements run side by side (processes)")
     parser.add_argument("--threads", type=int, default=1, help="simulator threads of each refinement")

@@ -336,6 +336,7 @@ def test_a_refiner_at_a_budget_is_read_from_one_command_line_word():
         ("cem:0", "positive whole number"),
         ("cem:1e3", "positive whole number"),
         ("cem:", "positive whole number"),
+        ("cem:²", "positive whole number"),
     ):
         with pytest.raises(ValueError, match=problem):
             parse_refiner_budget(text)

@@ -89,7 +89,7 @@ def parse_refiner_budget(text: str, budget_required: bool = False) -> tuple[str,
         raise ValueError(f"{text!r}: no refiner {name!r}; choose one of {', '.join(REFINERS)}")
     if budget_required and not colon:
         raise ValueError(f"{text!r}: write NAME:BUDGET, e.g. cem:1000")
-    if colon and not (budget.isdigit() and int(budget) > 0):
+    if colon and not (budget.isascii() and budget.isdigit() and int(budget) > 0):
         raise ValueError(f"{text!r}: the budget must be a positive whole number")
     return name, int(budget) if colon else None
 
