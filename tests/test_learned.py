@@ -137,6 +137,22 @@ def test_the_refiner_takes_the_model_of_its_world_and_objective_or_says_it_has_n
     ]
 
 
+def test_the_network_search_asks_for_no_confirmation_unless_configured(bar_sim):
+    cheap = RobustConfig(max_samples=10, min_samples=5, target_p=0.7, verify_samples=10, centre_budget=0)
+    sessions = {}
+    for confirm in (False, True):
+        session = RefinementSession(bar_sim, DEFAULT_START, RobustObjective(cheap), budget=120, workers=1)
+        refiner = LearnedRefiner(LearnedConfig(model_path=str(default_model_path()), confirm=confirm))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ObjectiveMismatchWarning)  # the paper world's model: any ranks here
+            run_refiner(refiner, session, seed=0, verify=False)
+        sessions[confirm] = session
+    default, confirmed = sessions[LearnedConfig().confirm], sessions[True]
+    assert any(e.result.success for e in default.history)  # it found successes, and none was confirmed
+    assert default.cache.confirmations == 0 and {e.result.first_sample for e in default.history} == {0}
+    assert confirmed.cache.confirmations > 0  # the same search with the confirmation asked for
+
+
 def test_model_errors_are_one_clear_line(tmp_path):
     with pytest.raises(ModelError, match="no model file"):
         load_model(tmp_path / "missing.pt")

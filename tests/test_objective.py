@@ -139,6 +139,23 @@ def test_a_grasp_lucky_on_the_search_samples_fails_its_confirmation(bar, monkeyp
     assert session.evaluate(rects[0]).result.first_sample == 0 and session.solved and session.trials_used == 10
 
 
+def test_an_evaluation_that_asks_for_no_confirmation_gets_none_and_needs_room_for_one_estimate(bar):
+    good = GraspRect(320, 240, 90, 50)
+    search = estimate_robust(bar, good, SMALL)
+    assert search.success  # confirmed when the evaluation asks (the test above)
+    session = RefinementSession(bar, DEFAULT_START, budget=25, objective=RobustObjective(SMALL))
+    first = session.evaluate(good, confirm=False)
+    assert first.result == search and session.cache.confirmations == 0 and session.trials_used == search.samples
+    again = session.evaluate(good)  # a revisit returns what was stored, confirmed or not
+    assert again.cached and again.result is first.result and session.cache.confirmations == 0
+    left = session.remaining
+    assert SMALL.max_samples <= left < SMALL.max_evaluation_samples  # room for an estimate, not its confirmation
+    with pytest.raises(BudgetExhaustedError):
+        session.evaluate(GraspRect(300, 240, 90, 50))
+    session.evaluate(GraspRect(300, 240, 90, 50), confirm=False)
+    assert session.trials_used <= 25 and session.cache.confirmations == 0
+
+
 def test_a_grasps_confirmation_block_is_its_own_whenever_it_is_asked_for():
     rect = GraspRect(320.25, 240.0, 90.0, 50.0)
     assert confirmation_first_sample(rect, 50) == confirmation_first_sample(GraspRect(320.25, 240, 90, 50), 50)

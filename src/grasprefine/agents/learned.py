@@ -71,6 +71,12 @@ class LearnedConfig:
             at or past this count); None: the network's picks to the end.
         torch_threads: PyTorch CPU threads while the network scores proposals (1: with one worker per core,
             more threads per process contend for the cores and slow every worker; see docs/benchmarks.md).
+        confirm: whether a success the network's search finds is confirmed on fresh samples, where the
+            objective confirms (``robust``: :attr:`~grasprefine.objectives.robust.RobustConfig.confirm`; the
+            start, a CEM fallback and the centre phase confirm as the objective says). Off by default: the
+            search compares a few proposals, not hundreds, and on 101 unseen starts in the realistic world it
+            verified the same 99 without the confirmation, in 15 % fewer samples (docs/benchmarks.md, "31 more
+            unseen starts").
     """
 
     model_path: str | None = None
@@ -87,6 +93,7 @@ class LearnedConfig:
     early_stop: bool = True
     fallback_after: int | None = None
     torch_threads: int = 1
+    confirm: bool = False
 
     def __post_init__(self) -> None:
         require_counts(self, "proposals", "per_iteration", "torch_threads")
@@ -171,7 +178,7 @@ class LearnedRefiner(ConfiguredRefiner[LearnedConfig]):
             if not chosen:  # every proposal is next to a simulated grasp: widen the search
                 std = np.maximum(std * 2.0, config.min_std)
                 continue
-            evaluations = session.evaluate_batch([rects[i] for i in chosen])
+            evaluations = session.evaluate_batch([rects[i] for i in chosen], config.confirm)
             for i, evaluation in zip(chosen, evaluations, strict=True):
                 simulated = np.vstack([simulated, vectors[i]])
                 residuals = np.append(residuals, _success_rate(evaluation.result) - probability[i])

@@ -63,11 +63,15 @@ class TrialContext:
         engine: the object's engine.
         seed: the seed of the trial perturbations (or uncertainty samples).
         workers: threads for a batch of trials (None: one per core).
+        confirm: whether a success the evaluation finds is confirmed on fresh trials, where the objective
+            confirms (``robust``: with :attr:`~grasprefine.objectives.robust.RobustConfig.confirm`); a refiner
+            that compares a few grasps, not hundreds, may ask for none (``docs/refinement.md``, "Confirmation").
     """
 
     engine: Engine
     seed: int = 0
     workers: int | None = None
+    confirm: bool = True
 
 
 @dataclass(frozen=True)

@@ -408,8 +408,10 @@ class RobustObjective:
         self, context: TrialContext, rects: Sequence[GraspRect], cache: RobustCache, budget_left: int | None
     ) -> list[Judged]:
         """One sequential estimate after another (each batch of samples on the threads), a success confirmed on
-        its own fresh samples; a grasp estimated before is free."""
+        its own fresh samples (with ``confirm`` and the context's); a grasp estimated before is free."""
         engine, config = context.engine, self.config
+        confirm = config.confirm and context.confirm
+        room = config.max_evaluation_samples if confirm else config.max_samples
         judged = []
         for rect in rects:
             key = cache_key(engine.name, rect, config.max_samples, context.seed, 0, engine.config.digest)
@@ -417,11 +419,11 @@ class RobustObjective:
             if known is not None:
                 judged.append(Judged(known, 0))
                 continue
-            if budget_left is not None and budget_left < config.max_evaluation_samples:
+            if budget_left is not None and budget_left < room:
                 break
             estimate = estimate_robust(engine, rect, config, context.seed, cache=cache.samples, workers=context.workers)
             simulated = estimate.simulated
-            if estimate.success and config.confirm:
+            if estimate.success and confirm:
                 estimate = self.confirmation(context, rect, cache)
                 simulated += estimate.simulated
             cache.estimates[key] = estimate

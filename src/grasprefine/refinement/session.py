@@ -15,6 +15,7 @@ its share of the budget with :meth:`RefinementSession.limited`.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -102,17 +103,19 @@ class RefinementSession:
         """Trials left in the budget (None: unlimited)."""
         return None if self.budget is None else self.budget - self.trials_used
 
-    def evaluate(self, rect: GraspRect) -> Evaluation:
+    def evaluate(self, rect: GraspRect, confirm: bool = True) -> Evaluation:
         """Evaluate ``rect`` under the session's objective (cached); raises :class:`BudgetExhaustedError`."""
-        return self.evaluate_batch([rect])[0]
+        return self.evaluate_batch([rect], confirm)[0]
 
-    def evaluate_batch(self, rects: list[GraspRect]) -> list[Evaluation]:
-        """Evaluate several grasps, the new ones together as the objective batches them.
+    def evaluate_batch(self, rects: list[GraspRect], confirm: bool = True) -> list[Evaluation]:
+        """Evaluate several grasps, the new ones together as the objective batches them; ``confirm``: whether
+        a success found is confirmed on fresh trials where the objective confirms (:class:`TrialContext`).
 
         Grasps are charged in order; if the budget runs out part-way, those that fit are evaluated and
         recorded, then :class:`BudgetExhaustedError` is raised.
         """
-        judged = self.objective.judge(self.context, rects, self.cache, self.remaining)
+        context = self.context if confirm else dataclasses.replace(self.context, confirm=False)
+        judged = self.objective.judge(context, rects, self.cache, self.remaining)
         evaluations = []
         for one in judged:
             self.trials_used += one.simulated
