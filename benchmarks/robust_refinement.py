@@ -14,13 +14,14 @@ Refinements: each refiner refines each start once, in a fresh session (its own c
 simulator threads, 1 by default; ``--workers`` refinements side by side; ``--workers 1 --threads 2`` times one
 refinement on two cores, as ``grasprefine refine`` runs it) with the budget after its colon (samples, cache
 hits free), the objective's early stop, centre phase (``--centre-budget``) and confirmation on fresh samples of
-a search's robust success and of the centre phase's last grasp (``--no-confirm`` turns it off). Its final
-grasp is then verified on the objective's fresh samples (50, p ≥ 0.9 by default; never used by a search).
-Samples are the start's estimate, the search's and the centre phase's; the wall time is the refinement's
-(search and centre), without the verification. Every row is appended to ``OUT/rows.jsonl`` as it finishes,
+a search's robust success and of the centre phase's last grasp (``--no-confirm`` turns it off; the learned
+refiner's search asks for none unless ``--learned-confirm``). Its final grasp is then verified on the
+objective's fresh samples (50, p ≥ 0.9 by default; never used by a search). Samples are the start's estimate,
+the search's and the centre phase's; the wall time is the refinement's (search and centre), without the
+verification. Every row is appended to ``OUT/rows.jsonl`` as it finishes,
 with the settings digest, the centre budget, the threads, the confirmation, the learned refiner's
-``--learned-fallback`` and (the learned refiner's and the cross-object DQN's) the digest of its model file, so
-an interrupted run resumes where it stopped and never mixes other settings in.
+``--learned-fallback`` and ``--learned-confirm`` and (the learned refiner's and the cross-object DQN's) the
+digest of its model file, so an interrupted run resumes where it stopped and never mixes other settings in.
 
 Prints one Markdown row per refiner: refinements, searches that met the stop rule, verified robust successes
 (with the Wilson interval), the median samples to a verified success (a refinement that does not verify
@@ -52,13 +53,16 @@ from grasprefine.sim import GraspSimulator, SimConfig
 from grasprefine.stats import wilson_interval
 from grasprefine.types import GraspRect
 
-VARIANT_DEFAULTS = {"threads": 1, "learned_fallback": None, "confirm": True}
-"""What a row written before an option existed was made with."""
+VARIANT_DEFAULTS = {"threads": 1, "learned_fallback": None, "confirm": True, "learned_confirm": True}
+"""What a row written before an option existed was made with (before ``LearnedConfig.confirm``, the learned
+refiner's search confirmed its successes)."""
+LEARNED_OPTIONS = ("learned_fallback", "learned_confirm")
+"""The learned refiner's own options among a run's settings."""
 
 
 def variant_of(refiner: str, variant: dict) -> dict:
-    """What of a run's settings a refiner's rows depend on: all but the learned refiner's own option for others."""
-    return variant if refiner == "learned" else {k: v for k, v in variant.items() if k != "learned_fallback"}
+    """What of a run's settings a refiner's rows depend on: all but the learned refiner's own options for others."""
+    return variant if refiner == "learned" else {k: v for k, v in variant.items() if k not in LEARNED_OPTIONS}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,6 +75,7 @@ class Settings:
     threads: int
     learned_fallback: int | None
     confirm: bool = True
+    learned_confirm: bool = False
 
     @property
     def sim_config(self) -> SimConfig:
@@ -126,7 +131,9 @@ def refine(job: tuple[str, tuple[float, float, float, float], str, int, Settings
         sim, GraspRect(*rect), objective=objective, seed=0, budget=budget, workers=settings.threads
     )
     config = (
-        LearnedConfig(model_path=settings.model, fallback_after=settings.learned_fallback)
+        LearnedConfig(
+            model_path=settings.model, fallback_after=settings.learned_fallback, confirm=settings.learned_confirm
+        )
         if name == "learned"
         else None
     )
@@ -205,6 +212,11 @@ def main() -> None:
         action="store_true",
         help="the objective's confirm off: a search's robust success is not estimated again on fresh samples",
     )
+    parser.add_argument(
+        "--learned-confirm",
+        action="store_true",
+        help="the learned refiner's search asks for the confirmation too (its confirm, off by default)",
+    )
     parser.add_argument("--workers", type=int, default=2, help="refinements run side by side (processes)")
     parser.add_argument("--threads", type=int, default=1, help="simulator threads of each refinement")
     parser.add_argument("--out", type=Path, required=True, help="folder of starts-WORLD.json and rows.jsonl")
@@ -215,7 +227,13 @@ def main() -> None:
     if args.learned_fallback is not None and args.learned_fallback < 1:
         parser.error(f"--learned-fallback {args.learned_fallback}: must be a positive sample count")
     settings = Settings(
-        args.world, args.centre_budget, args.model, args.threads, args.learned_fallback, not args.no_confirm
+        args.world,
+        args.centre_budget,
+        args.model,
+        args.threads,
+        args.learned_fallback,
+        not args.no_confirm,
+        args.learned_confirm,
     )
     args.out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
@@ -243,6 +261,7 @@ def main() -> None:
             "threads": args.threads,
             "learned_fallback": args.learned_fallback,
             "confirm": not args.no_confirm,
+            "learned_confirm": args.learned_confirm,
         }
         models = model_digests(args.model, args.world)
         done = [

@@ -386,6 +386,13 @@ def test_a_run_saved_before_judging_until_the_first_success_resumes_judging_ever
     assert config_from_dict(saved).judge_every_candidate  # what a run saved without the setting did
 
 
+def test_a_run_saved_before_the_learned_refiners_confirm_setting_resumes_confirming():
+    saved = RunConfig(objective="robust").to_dict()
+    assert saved["learned"]["confirm"] is False and not config_from_dict(saved).refiner_config("learned").confirm
+    del saved["learned"]["confirm"]
+    assert config_from_dict(saved).refiner_config("learned").confirm  # its search confirmed then
+
+
 def test_grasp_cli_reports_robust_success():
     args = [
         "grasp",

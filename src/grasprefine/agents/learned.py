@@ -76,7 +76,7 @@ class LearnedConfig:
             start, a CEM fallback and the centre phase confirm as the objective says). Off by default: the
             search compares a few proposals, not hundreds, and on 101 unseen starts in the realistic world it
             verified the same 99 without the confirmation, in 15 % fewer samples (docs/benchmarks.md, "31 more
-            unseen starts").
+            unseen starts"). A run saved before this setting existed resumes with it on, as it ran.
     """
 
     model_path: str | None = None

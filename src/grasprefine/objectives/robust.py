@@ -378,7 +378,7 @@ class RobustObjective:
 
     name: ClassVar[str] = "robust"
     meaning: ClassVar[str] = "robust success under the uncertainty model (docs/robust.md)"
-    first_success: ClassVar[str] = "a robust success (on its confirmation samples)"
+    first_success: ClassVar[str] = "a robust success (on its confirmation samples where the search confirms)"
     candidate_judging: ClassVar[str | None] = "their robust estimates"
     check_first_sample: ClassVar[int] = CHECK_FIRST_SAMPLE
     default_budget: ClassVar[int] = 1000
@@ -539,7 +539,12 @@ class RobustObjective:
     @property
     def stop_rule(self) -> str:
         """The stop rule in words."""
+        decided_by = (
+            "its confirmation, or of its search estimate where the search asks for none (the learned refiner's)"
+            if self.config.confirm
+            else "its search estimate"
+        )
         return (
-            "a confident robust success (the accept decision of its confirmation: Wilson lower bound at least "
+            f"a confident robust success (the accept decision of {decided_by}: Wilson lower bound at least "
             f"p* = {self.config.target_p})"
         )

@@ -203,6 +203,9 @@ _RENAMED_VALUES = {("sim", "world"): {"ideal": "paper"}}
 _SAVED_BEFORE: dict[str, Any] = {"judge_every_candidate": True}
 """Run settings added since runs were first saved, with the value that does what a run saved without them did
 (before ``judge_every_candidate``, a run estimated every candidate): an old run resumes as it began."""
+_SAVED_BEFORE_IN: dict[tuple[str, str], Any] = {("learned", "confirm"): True}
+"""The same for settings added to a table a run saves (section, key): before ``learned.confirm``, the learned
+refiner's search confirmed its robust successes like every search."""
 
 
 _SCALARS: dict[type, tuple[tuple[type, ...], str]] = {
@@ -353,5 +356,11 @@ def _file_and_overrides(path: Path | None, overrides: dict[str, Any]) -> dict[st
 
 def config_from_dict(values: dict[str, Any]) -> RunConfig:
     """The configuration saved in a run (see :meth:`RunConfig.to_dict`); a setting added since it was saved
-    takes the value that does what the run did then (:data:`_SAVED_BEFORE`), not today's default."""
-    return run_config(_SAVED_BEFORE | values)
+    takes the value that does what the run did then (:data:`_SAVED_BEFORE`, :data:`_SAVED_BEFORE_IN`), not
+    today's default."""
+    values = _SAVED_BEFORE | values
+    for (section, key), value in _SAVED_BEFORE_IN.items():
+        table = values.get(section)
+        if isinstance(table, dict) and key not in table:
+            values[section] = table | {key: value}
+    return run_config(values)
