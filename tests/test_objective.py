@@ -28,7 +28,7 @@ from grasprefine.objectives.robust import (
     estimate_robust,
 )
 from grasprefine.pipeline import RunConfig, load_config, open_run, run_experiment
-from grasprefine.pipeline.config import config_from_dict
+from grasprefine.pipeline.config import config_from_dict, run_config
 from grasprefine.pipeline.tasks import START_DRAW, object_rng
 from grasprefine.refinement import BudgetExhaustedError, RefinementSession
 from grasprefine.report import RunSummary, write_report
@@ -391,6 +391,7 @@ def test_a_run_saved_before_the_learned_refiners_confirm_setting_resumes_confirm
     assert saved["learned"]["confirm"] is False and not config_from_dict(saved).refiner_config("learned").confirm
     del saved["learned"]["confirm"]
     assert config_from_dict(saved).refiner_config("learned").confirm  # its search confirmed then
+    assert run_config({"learned": {"confirm": True}}).refiner_config("learned").confirm  # a TOML file's
 
 
 def test_grasp_cli_reports_robust_success():
