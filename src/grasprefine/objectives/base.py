@@ -63,9 +63,12 @@ class TrialContext:
         engine: the object's engine.
         seed: the seed of the trial perturbations (or uncertainty samples).
         workers: threads for a batch of trials (None: one per core).
-        confirm: whether a success the evaluation finds is confirmed on fresh trials, where the objective
-            confirms (``robust``: with :attr:`~grasprefine.objectives.robust.RobustConfig.confirm`); a refiner
-            that compares a few grasps, not hundreds, may ask for none (``docs/refinement.md``, "Confirmation").
+        confirm: whether a success :meth:`Objective.judge` finds is confirmed on fresh trials, where the
+            objective confirms (``robust``: with :attr:`~grasprefine.objectives.robust.RobustConfig.confirm`);
+            False only in ``judge``, where a refiner that compares a few grasps, not hundreds, asked for none
+            (:meth:`~grasprefine.refinement.RefinementSession.evaluate_batch`; ``docs/refinement.md``,
+            "Confirmation"). An objective that confirms nothing ignores it; ``min_budget`` must still cover a
+            confirmed evaluation (the start's is one), and a revisit returns what was stored either way.
     """
 
     engine: Engine
