@@ -178,7 +178,7 @@ class LearnedRefiner(ConfiguredRefiner[LearnedConfig]):
             if not chosen:  # every proposal is next to a simulated grasp: widen the search
                 std = np.maximum(std * 2.0, config.min_std)
                 continue
-            evaluations = session.evaluate_batch([rects[i] for i in chosen], config.confirm)
+            evaluations = session.evaluate_batch([rects[i] for i in chosen], confirm=config.confirm)
             for i, evaluation in zip(chosen, evaluations, strict=True):
                 simulated = np.vstack([simulated, vectors[i]])
                 residuals = np.append(residuals, _success_rate(evaluation.result) - probability[i])

@@ -15,7 +15,6 @@ its share of the budget with :meth:`RefinementSession.limited`.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -103,18 +102,18 @@ class RefinementSession:
         """Trials left in the budget (None: unlimited)."""
         return None if self.budget is None else self.budget - self.trials_used
 
-    def evaluate(self, rect: GraspRect, confirm: bool = True) -> Evaluation:
+    def evaluate(self, rect: GraspRect, *, confirm: bool = True) -> Evaluation:
         """Evaluate ``rect`` under the session's objective (cached); raises :class:`BudgetExhaustedError`."""
-        return self.evaluate_batch([rect], confirm)[0]
+        return self.evaluate_batch([rect], confirm=confirm)[0]
 
-    def evaluate_batch(self, rects: list[GraspRect], confirm: bool = True) -> list[Evaluation]:
+    def evaluate_batch(self, rects: list[GraspRect], *, confirm: bool = True) -> list[Evaluation]:
         """Evaluate several grasps, the new ones together as the objective batches them; ``confirm``: whether
         a success found is confirmed on fresh trials where the objective confirms (:class:`TrialContext`).
 
         Grasps are charged in order; if the budget runs out part-way, those that fit are evaluated and
         recorded, then :class:`BudgetExhaustedError` is raised.
         """
-        context = self.context if confirm else dataclasses.replace(self.context, confirm=False)
+        context = TrialContext(self.simulator, self.seed, self.workers, confirm)
         judged = self.objective.judge(context, rects, self.cache, self.remaining)
         evaluations = []
         for one in judged:
