@@ -18,10 +18,10 @@ a search's robust success and of the centre phase's last grasp (``--no-confirm``
 refiner's search asks for none unless ``--learned-confirm``). Its final grasp is then verified on the
 objective's fresh samples (50, p ≥ 0.9 by default; never used by a search). Samples are the start's estimate,
 the search's and the centre phase's; the wall time is the refinement's (search and centre), without the
-verification. Every row is appended to ``OUT/rows.jsonl`` as it finishes,
-with the settings digest, the centre budget, the threads, the confirmation, the learned refiner's
-``--learned-fallback`` and ``--learned-confirm`` and (the learned refiner's and the cross-object DQN's) the
-digest of its model file, so an interrupted run resumes where it stopped and never mixes other settings in.
+verification. Every row is appended to ``OUT/rows.jsonl`` as it finishes, with the settings digest, the
+centre budget, the threads, the confirmation, the learned refiner's ``--learned-fallback`` and
+``--learned-confirm`` and (the learned refiner's and the cross-object DQN's) the digest of its model file, so
+an interrupted run resumes where it stopped and never mixes other settings in.
 
 Prints one Markdown row per refiner: refinements, searches that met the stop rule, verified robust successes
 (with the Wilson interval), the median samples to a verified success (a refinement that does not verify
@@ -289,7 +289,8 @@ def main() -> None:
         f"{len(objects)} test objects in the {args.world} world (robust objective): "
         f"{sum(s['candidates'] > 0 for s in counts)} with candidates, {len(starts)} with a failed one "
         f"(collected in {collected:.0f} s); centre budget {args.centre_budget}; "
-        f"confirmation {'on' if settings.confirm else 'off'}; "
+        f"confirmation {'on' if settings.confirm else 'off'} "
+        f"(the learned refiner's search: {'on' if settings.confirm and settings.learned_confirm else 'off'}); "
         f"total {time.perf_counter() - started:.0f} s with {args.workers} processes of {args.threads} simulator "
         f"thread{'s' * (args.threads != 1)}"
     )
