@@ -15,6 +15,7 @@ its share of the budget with :meth:`RefinementSession.limited`.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -113,7 +114,7 @@ class RefinementSession:
         Grasps are charged in order; if the budget runs out part-way, those that fit are evaluated and
         recorded, then :class:`BudgetExhaustedError` is raised.
         """
-        context = TrialContext(self.simulator, self.seed, self.workers, confirm)
+        context = dataclasses.replace(self.context, confirm=confirm)
         judged = self.objective.judge(context, rects, self.cache, self.remaining)
         evaluations = []
         for one in judged:
