@@ -18,14 +18,18 @@ a search's robust success and of the centre phase's last grasp (``--no-confirm``
 refiner's search asks for none unless ``--learned-confirm``). Its final grasp is then verified on the
 objective's fresh samples (50, p ≥ 0.9 by default; never used by a search). Samples are the start's estimate,
 the search's and the centre phase's; the wall time is the refinement's (search and centre), without the
-verification. Every row is appended to ``OUT/rows.jsonl`` as it finishes, with the settings digest, the
+verification. With ``--transfer ENGINE`` the refined grasp is also executed in that model (``pybullet``: the
+floating gripper in PyBullet; ``ur5``: MuJoCo on the arm) with the N = 3 seeded trials of ``grasprefine
+transfer``, mapped from the MuJoCo view; it *holds* there when all 3 succeed. Every row (with its refined grasp)
+is appended to ``OUT/rows.jsonl`` as it finishes, with the settings digest, the
 centre budget, the threads, the confirmation, the learned refiner's ``--learned-fallback`` and
 ``--learned-confirm`` and (the learned refiner's and the cross-object DQN's) the digest of its model file, so
 an interrupted run resumes where it stopped and never mixes other settings in.
 
 Prints one Markdown row per refiner: refinements, searches that met the stop rule, verified robust successes
 (with the Wilson interval), the median samples to a verified success (a refinement that does not verify
-counts as censored: larger than any), the median samples of all refinements, the median wall time.
+counts as censored: larger than any), the median samples of all refinements, the median wall time, and with
+``--transfer`` the verified refined grasps that hold in the other model.
 """
 
 from __future__ import annotations
@@ -46,10 +50,11 @@ from grasprefine.agents import make_refiner, parse_refiner_budget, run_refiner
 from grasprefine.agents.learned import LearnedConfig
 from grasprefine.datasets import sha256
 from grasprefine.evaluation import evaluate_object
+from grasprefine.fidelity.transfer import TARGETS, target_settings
 from grasprefine.objectives import make_objective
 from grasprefine.objectives.robust import RobustConfig
 from grasprefine.refinement import RefinementSession
-from grasprefine.sim import GraspSimulator, SimConfig
+from grasprefine.sim import GraspSimulator, Perturbation, SimConfig, make_engine
 from grasprefine.stats import wilson_interval
 from grasprefine.types import GraspRect
 
@@ -76,6 +81,7 @@ class Settings:
     learned_fallback: int | None
     confirm: bool = True
     learned_confirm: bool = False
+    transfer: str | None = None
 
     @property
     def sim_config(self) -> SimConfig:
@@ -122,8 +128,31 @@ def failed_start(job: tuple[str, int, Settings]) -> dict:
     }
 
 
+TRANSFER_TRIALS = 3
+"""Trials of a refined grasp in the transfer model (a run's N, as ``grasprefine transfer`` uses)."""
+
+
+def transfer_trials(sim: GraspSimulator, rect: GraspRect, settings: Settings) -> dict:
+    """``rect`` executed in ``settings.transfer`` with the run's seeded trials: successes and whether it holds."""
+    assert settings.transfer is not None
+    world = sim.to_world(rect)
+    config = settings.sim_config
+    other = make_engine(sim.name, target_settings(settings.transfer, config))
+    try:
+        results = [other.execute(world, Perturbation.draw(config.trial, 0, i)) for i in range(TRANSFER_TRIALS)]
+    finally:
+        other.close()
+    successes = sum(r.success for r in results)
+    return {
+        "engine": settings.transfer,
+        "trials": TRANSFER_TRIALS,
+        "successes": successes,
+        "holds": successes == TRANSFER_TRIALS,
+    }
+
+
 def refine(job: tuple[str, tuple[float, float, float, float], str, int, Settings]) -> dict:
-    """One refiner on one start grasp, then its verification."""
+    """One refiner on one start grasp, then its verification (and, with a transfer model, its trials there)."""
     spec, rect, name, budget, settings = job
     sim = GraspSimulator(spec, settings.sim_config)
     objective = settings.objective()
@@ -141,6 +170,7 @@ def refine(job: tuple[str, tuple[float, float, float, float], str, int, Settings
     result = run_refiner(make_refiner(name, config), session, seed=0, verify=False)
     wall = time.perf_counter() - started
     verification = objective.verify(session.context, result.best, session.cache)
+    transfer = transfer_trials(sim, result.best, settings) if settings.transfer else None
     sim.close()
     return {
         "object": spec,
@@ -153,18 +183,21 @@ def refine(job: tuple[str, tuple[float, float, float, float], str, int, Settings
         "first_success_samples": result.trials_to_first_success,
         "verified": verification.success,
         "verified_p": verification.p,
+        "refined": list(result.best.as_tuple()),
         "wall_s": wall,
-    }
+    } | ({"transfer": transfer} if transfer else {})
 
 
-def table(rows: list[dict], refiners: list[tuple[str, int]]) -> list[str]:
-    """The Markdown rows of :func:`main`'s table."""
+def table(rows: list[dict], refiners: list[tuple[str, int]], transfer: str | None = None) -> list[str]:
+    """The Markdown rows of :func:`main`'s table (with ``transfer``, a column of its verified grasps that hold
+    in that model)."""
+    held_column = f" verified refined grasps that hold in {transfer} (3 trials) [95 % CI] |" if transfer else ""
     lines = [
         "| refiner | budget (samples) | refinements | met the stop rule | verified robust success [95 % CI] | "
         "median samples spent by a refinement ending verified (start + search + centre; unverified = censored) | "
         "median samples, all | "
-        "median wall (s) |",
-        "|---|---|---|---|---|---|---|---|",
+        f"median wall (s) |{held_column}",
+        "|---|---|---|---|---|---|---|---|" + "---|" * bool(transfer),
     ]
     for name, budget in refiners:
         mine = [r for r in rows if r["refiner"] == name and r["budget"] == budget]
@@ -174,10 +207,15 @@ def table(rows: list[dict], refiners: list[tuple[str, int]]) -> list[str]:
         low, high = wilson_interval(verified, n)
         used = [r["search_samples"] + r["centre_samples"] for r in mine]
         to_verified = [u if r["verified"] else None for u, r in zip(used, mine, strict=True)]
+        held = ""
+        if transfer:
+            holds = sum(r["transfer"]["holds"] for r in mine if r["verified"])
+            held_low, held_high = wilson_interval(holds, verified)
+            held = f" {holds}/{verified} [{100 * held_low:.0f}, {100 * held_high:.0f}] |"
         lines.append(
             f"| {name} | {budget} | {n} | {sum(r['solved'] for r in mine)} | {verified}/{n} = "
             f"{100 * verified / n:.0f} % [{100 * low:.0f}, {100 * high:.0f}] | {median_censored(to_verified)} | "
-            f"{statistics.median(used):g} | {statistics.median(r['wall_s'] for r in mine):.1f} |"
+            f"{statistics.median(used):g} | {statistics.median(r['wall_s'] for r in mine):.1f} |{held}"
         )
     return lines
 
@@ -217,6 +255,12 @@ def main() -> None:
         action="store_true",
         help="the learned refiner's search asks for the confirmation too (its confirm, off by default)",
     )
+    parser.add_argument(
+        "--transfer",
+        choices=sorted(TARGETS),
+        default=None,
+        help="also execute each refined grasp in this model with 3 seeded trials (as grasprefine transfer)",
+    )
     parser.add_argument("--workers", type=int, default=2, help="refinements run side by side (processes)")
     parser.add_argument("--threads", type=int, default=1, help="simulator threads of each refinement")
     parser.add_argument("--out", type=Path, required=True, help="folder of starts-WORLD.json and rows.jsonl")
@@ -234,6 +278,7 @@ def main() -> None:
         args.learned_fallback,
         not args.no_confirm,
         args.learned_confirm,
+        args.transfer,
     )
     args.out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
@@ -270,6 +315,7 @@ def main() -> None:
             if variant_of(r["refiner"], VARIANT_DEFAULTS | r["variant"]) == variant_of(r["refiner"], variant)
             and (r["object"], tuple(r["start"])) in starts
             and r.get("model") == models.get(r["refiner"])
+            and (args.transfer is None or r.get("transfer", {}).get("engine") == args.transfer)
         ]
         finished = {(r["object"], r["refiner"], r["budget"]) for r in done}
         jobs = [
@@ -294,7 +340,7 @@ def main() -> None:
         f"total {time.perf_counter() - started:.0f} s with {args.workers} processes of {args.threads} simulator "
         f"thread{'s' * (args.threads != 1)}"
     )
-    print("\n".join(table(done, args.refiners)))
+    print("\n".join(table(done, args.refiners, args.transfer)))
 
 
 if __name__ == "__main__":
