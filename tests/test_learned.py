@@ -261,6 +261,19 @@ def test_after_fallback_after_samples_the_rest_of_the_budget_is_cem_s(bar_sim):
         LearnedConfig(fallback_after=0)
 
 
+def test_a_search_that_met_the_stop_rule_hands_nothing_over_when_it_searches_on(bar_sim):
+    # Without the early stop the network searches on after meeting the stop rule; fallback_after is for a
+    # search that has not met it, so a solved search keeps the network's picks to the end of the budget.
+    def refine(config):
+        session = RefinementSession(bar_sim, DEFAULT_START, PaperObjective(1), seed=0, budget=20)
+        return run_refiner(make_refiner("learned", config), session, seed=3, verify=False)
+
+    network = refine(LearnedConfig(early_stop=False))
+    assert network.solved and network.trials_to_first_success < 19 and network.trials_used == 20
+    kept = refine(LearnedConfig(early_stop=False, fallback_after=19))
+    assert kept.history == network.history
+
+
 def test_refiner_scores_with_its_own_torch_threads_and_restores_the_setting(bar_sim, monkeypatch, two_torch_threads):
     refiner = LearnedRefiner(LearnedConfig(torch_threads=3))
     predict, threads_seen = refiner.model.net.predict, []

@@ -164,7 +164,11 @@ class LearnedRefiner(ConfiguredRefiner[LearnedConfig]):
         )
         residuals = np.array([_success_rate(result) for result in earlier]) - predicted
         while not (config.early_stop and session.solved):
-            if config.fallback_after is not None and session.trials_used >= config.fallback_after:
+            if (
+                config.fallback_after is not None
+                and not session.solved
+                and session.trials_used >= config.fallback_after
+            ):
                 return True
             rects = self._propose(lattice, start, mean, std, rng)
             vectors = np.array([r.as_tuple() for r in rects])
