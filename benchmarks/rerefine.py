@@ -13,8 +13,9 @@ requires every column but the wall time to be equal.
 
 ``--seed-as NAME`` seeds every refiner as the run seeded NAME: a refiner the run did not use, seeded as the
 first of the run's list, refines as it would in a new run that lists it first. ``--no-learned-confirm`` (or
-``--learned-confirm``) sets the learned refiner's ``confirm`` instead of taking the run's (a run saved before
-the setting existed confirmed).
+``--learned-confirm``) sets the learned refiner's ``confirm`` instead of taking the run's, and
+``--no-learned-centre`` (or ``--learned-centre``) its ``centre`` (a run saved before those settings existed
+confirmed and centred).
 
 The run folder is only read. Rows go to OUT/rows.jsonl as they finish; a second call with the same run and
 OUT makes only what is missing (refinements that raised are made again). A Markdown table for
@@ -124,6 +125,11 @@ def main() -> None:
         action=argparse.BooleanOptionalAction,
         help="the learned refiner's confirm (default: the run's)",
     )
+    parser.add_argument(
+        "--learned-centre",
+        action=argparse.BooleanOptionalAction,
+        help="the learned refiner's centre: the centre phase after its search (default: the run's)",
+    )
     parser.add_argument("--check", action="store_true", help="require the run's rows where refiner and budget match")
     parser.add_argument("--out", type=Path, required=True, help="folder of rows.jsonl")
     args = parser.parse_args()
@@ -144,8 +150,13 @@ def main() -> None:
         if unknown:
             parser.error(f"--objects {' '.join(unknown)}: no refinement of it stored in {args.run}")
         objects = sorted(set(args.objects))
-    if args.learned_confirm is not None:
-        learned = dataclasses.replace(config.refiner_config("learned"), confirm=args.learned_confirm)
+    overrides = {
+        key: value
+        for key, value in (("confirm", args.learned_confirm), ("centre", args.learned_centre))
+        if value is not None
+    }
+    if overrides:
+        learned = dataclasses.replace(config.refiner_config("learned"), **overrides)
         config = dataclasses.replace(config, refiner_settings=config.refiner_settings | {"learned": learned})
     objective = config.make_objective()
     wanted = list(dict.fromkeys((refiner, budget or config.budget) for refiner, budget in args.refiners))

@@ -13,18 +13,19 @@ are the same.
 Refinements: each refiner refines each start once, in a fresh session (its own cache and ``--threads``
 simulator threads, 1 by default; ``--workers`` refinements side by side; ``--workers 1 --threads 2`` times one
 refinement on two cores, as ``grasprefine refine`` runs it) with the budget after its colon (samples, cache
-hits free), the objective's early stop, centre phase (``--centre-budget``) and confirmation on fresh samples of
-a search's robust success and of the centre phase's last grasp (``--no-confirm`` turns it off; the learned
-refiner's search asks for none unless ``--learned-confirm``). Its final grasp is then verified on the
+hits free), the objective's early stop, centre phase (``--centre-budget``; it follows the learned refiner's
+search only with ``--learned-centre``) and confirmation on fresh samples of a search's robust success and of the
+centre phase's last grasp (``--no-confirm`` turns it off; the learned refiner's search asks for none unless
+``--learned-confirm``). Its final grasp is then verified on the
 objective's fresh samples (50, p ≥ 0.9 by default; never used by a search). Samples are the start's estimate,
 the search's and the centre phase's; the wall time is the refinement's (search and centre), without the
 verification. With ``--transfer ENGINE`` the refined grasp is also executed in that model (``pybullet``: the
 floating gripper in PyBullet; ``ur5``: MuJoCo on the arm) with the N = 3 seeded trials of ``grasprefine
 transfer``, mapped from the MuJoCo view; it *holds* there when all 3 succeed. Every row (with its refined grasp)
-is appended to ``OUT/rows.jsonl`` as it finishes, with the settings digest, the
-centre budget, the threads, the confirmation, the learned refiner's ``--learned-fallback`` and
-``--learned-confirm`` and (the learned refiner's and the cross-object DQN's) the digest of its model file, so
-an interrupted run resumes where it stopped and never mixes other settings in.
+is appended to ``OUT/rows.jsonl`` as it finishes, with the settings digest, the centre budget, the threads, the
+confirmation, the learned refiner's ``--learned-fallback``, ``--learned-confirm`` and ``--learned-centre`` and
+(the learned refiner's and the cross-object DQN's) the digest of its model file, so an interrupted run resumes
+where it stopped and never mixes other settings in.
 
 Prints one Markdown row per refiner: refinements, searches that met the stop rule, verified robust successes
 (with the Wilson interval), the median samples to a verified success (a refinement that does not verify
@@ -58,16 +59,25 @@ from grasprefine.sim import GraspSimulator, Perturbation, SimConfig, make_engine
 from grasprefine.stats import wilson_interval
 from grasprefine.types import GraspRect
 
-VARIANT_DEFAULTS = {"threads": 1, "learned_fallback": None, "confirm": True, "learned_confirm": True}
-"""What a row written before an option existed was made with (before ``LearnedConfig.confirm``, the learned
-refiner's search confirmed its successes)."""
-LEARNED_OPTIONS = ("learned_fallback", "learned_confirm")
+VARIANT_DEFAULTS = {
+    "threads": 1,
+    "learned_fallback": None,
+    "confirm": True,
+    "learned_confirm": True,
+    "learned_centre": True,
+}
+"""What a row written before an option existed was made with (before ``LearnedConfig.confirm`` and
+``LearnedConfig.centre``, the learned refiner's search confirmed its successes and was centred)."""
+LEARNED_OPTIONS = ("learned_fallback", "learned_confirm", "learned_centre")
 """The learned refiner's own options among a run's settings."""
 
 
 def variant_of(refiner: str, variant: dict) -> dict:
-    """What of a run's settings a refiner's rows depend on: all but the learned refiner's own options for others."""
-    return variant if refiner == "learned" else {k: v for k, v in variant.items() if k not in LEARNED_OPTIONS}
+    """What of a run's settings a refiner's rows depend on: all but the learned refiner's own options for others;
+    for the learned refiner, ``learned_centre`` only where the centre budget is not 0."""
+    if refiner != "learned":
+        return {k: v for k, v in variant.items() if k not in LEARNED_OPTIONS}
+    return variant | {"learned_centre": variant["learned_centre"] and variant["centre_budget"] > 0}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,6 +91,7 @@ class Settings:
     learned_fallback: int | None
     confirm: bool = True
     learned_confirm: bool = False
+    learned_centre: bool = False
     transfer: str | None = None
 
     @property
@@ -161,7 +172,10 @@ def refine(job: tuple[str, tuple[float, float, float, float], str, int, Settings
     )
     config = (
         LearnedConfig(
-            model_path=settings.model, fallback_after=settings.learned_fallback, confirm=settings.learned_confirm
+            model_path=settings.model,
+            fallback_after=settings.learned_fallback,
+            confirm=settings.learned_confirm,
+            centre=settings.learned_centre,
         )
         if name == "learned"
         else None
@@ -256,6 +270,11 @@ def main() -> None:
         help="the learned refiner's search asks for the confirmation too (its confirm, off by default)",
     )
     parser.add_argument(
+        "--learned-centre",
+        action="store_true",
+        help="the centre phase follows the learned refiner's search too (its centre, off by default)",
+    )
+    parser.add_argument(
         "--transfer",
         choices=sorted(TARGETS),
         default=None,
@@ -278,6 +297,7 @@ def main() -> None:
         args.learned_fallback,
         not args.no_confirm,
         args.learned_confirm,
+        args.learned_centre,
         args.transfer,
     )
     args.out.mkdir(parents=True, exist_ok=True)
@@ -307,6 +327,7 @@ def main() -> None:
             "learned_fallback": args.learned_fallback,
             "confirm": not args.no_confirm,
             "learned_confirm": args.learned_confirm,
+            "learned_centre": args.learned_centre,
         }
         models = model_digests(args.model, args.world)
         done = [
@@ -334,7 +355,8 @@ def main() -> None:
     print(
         f"{len(objects)} test objects in the {args.world} world (robust objective): "
         f"{sum(s['candidates'] > 0 for s in counts)} with candidates, {len(starts)} with a failed one "
-        f"(collected in {collected:.0f} s); centre budget {args.centre_budget}; "
+        f"(collected in {collected:.0f} s); centre budget {args.centre_budget} "
+        f"(after the learned refiner's search: {'on' if args.learned_centre and args.centre_budget else 'off'}); "
         f"confirmation {'on' if settings.confirm else 'off'} "
         f"(the learned refiner's search: {'on' if settings.confirm and settings.learned_confirm else 'off'}); "
         f"total {time.perf_counter() - started:.0f} s with {args.workers} processes of {args.threads} simulator "

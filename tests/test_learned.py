@@ -153,6 +153,21 @@ def test_the_network_search_asks_for_no_confirmation_unless_configured(bar_sim):
     assert confirmed.cache.confirmations > 0  # the same search with the confirmation asked for
 
 
+def test_the_network_search_is_not_centred_unless_configured(bar_sim):
+    cheap = RobustConfig(max_samples=10, min_samples=5, target_p=0.7, verify_samples=10, centre_samples=5)
+    results = {}
+    for centre in (False, True):
+        session = RefinementSession(bar_sim, DEFAULT_START, RobustObjective(cheap), budget=120, workers=1)
+        refiner = LearnedRefiner(LearnedConfig(model_path=str(default_model_path()), centre=centre))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ObjectiveMismatchWarning)  # the paper world's model: any ranks here
+            results[centre] = run_refiner(refiner, session, seed=0, verify=False)
+    default, centred = results[LearnedConfig().centre], results[True]
+    assert default.solved and default.centre_trials_used == 0
+    assert centred.solved and centred.centre_trials_used > 0  # the same search, then the centre phase
+    assert centred.history == default.history  # the search itself is the same
+
+
 def test_model_errors_are_one_clear_line(tmp_path):
     with pytest.raises(ModelError, match="no model file"):
         load_model(tmp_path / "missing.pt")

@@ -386,12 +386,14 @@ def test_a_run_saved_before_judging_until_the_first_success_resumes_judging_ever
     assert config_from_dict(saved).judge_every_candidate  # what a run saved without the setting did
 
 
-def test_a_run_saved_before_the_learned_refiners_confirm_setting_resumes_confirming():
+@pytest.mark.parametrize("setting", ["confirm", "centre"])
+def test_a_run_saved_before_a_learned_refiners_setting_resumes_as_it_ran(setting):
     saved = RunConfig(objective="robust").to_dict()
-    assert saved["learned"]["confirm"] is False and not config_from_dict(saved).refiner_config("learned").confirm
-    del saved["learned"]["confirm"]
-    assert config_from_dict(saved).refiner_config("learned").confirm  # its search confirmed then
-    assert run_config({"learned": {"confirm": True}}).refiner_config("learned").confirm  # a TOML file's
+    assert saved["learned"][setting] is False
+    assert not getattr(config_from_dict(saved).refiner_config("learned"), setting)
+    del saved["learned"][setting]
+    assert getattr(config_from_dict(saved).refiner_config("learned"), setting)  # its search confirmed, was centred
+    assert getattr(run_config({"learned": {setting: True}}).refiner_config("learned"), setting)  # a TOML file's
 
 
 def test_grasp_cli_reports_robust_success():

@@ -146,7 +146,11 @@ class RefinementResult(SearchCounts):
 
 
 class Refiner(Protocol):
-    """A search for a better grasp, evaluating grasps only through the session it is given."""
+    """A search for a better grasp, evaluating grasps only through the session it is given.
+
+    A refiner may also have ``finishes`` (a bool; True where it has none): whether the objective's finish
+    (``robust``: the centre phase) follows a search that met the stop rule (:func:`run_refiner`).
+    """
 
     name: ClassVar[str]
 
@@ -175,8 +179,9 @@ def run_refiner(refiner: Refiner, session: RefinementSession, seed: int = 0, ver
     The start's evaluation is charged to the budget like any other grasp, for every refiner alike.
     ``seed`` seeds the refiner's own randomness (exploration, sampling), not the trial perturbations. Once the
     search has met the stop rule, the objective's :meth:`~grasprefine.objectives.Objective.finish` may move the
-    best grasp (``robust``: the centre phase, with its own ``centre_budget``); the verification is the
-    objective's (``paper``: N fresh trials; ``robust``: ``verify_samples`` fresh samples).
+    best grasp (``robust``: the centre phase, with its own ``centre_budget``), unless the refiner's optional
+    ``finishes`` is False (the learned refiner's by default); the verification is the objective's (``paper``:
+    N fresh trials; ``robust``: ``verify_samples`` fresh samples).
     """
     start = session.evaluate(session.start).result
     rng = np.random.default_rng(seed)
@@ -186,7 +191,8 @@ def run_refiner(refiner: Refiner, session: RefinementSession, seed: int = 0, ver
             refiner.search(session, rng, log)
     objective, context = session.objective, session.context
     solved = session.solved
-    finish = objective.finish(context, session.lattice(), session.best, session.cache) if solved else None
+    finishes = solved and getattr(refiner, "finishes", True)  # an optional member of the protocol
+    finish = objective.finish(context, session.lattice(), session.best, session.cache) if finishes else None
     best = session.best if finish is None else finish.best
     verification = objective.verify(context, best.rect, session.cache) if verify else None
     return RefinementResult(

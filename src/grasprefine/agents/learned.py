@@ -77,6 +77,12 @@ class LearnedConfig:
             search compares a few proposals, not hundreds, and on 101 unseen starts in the realistic world it
             verified the same 99 without the confirmation, in 15 % fewer samples (docs/benchmarks.md, "31 more
             unseen starts"). A run saved before this setting existed resumes with it on, as it ran.
+        centre: whether the objective's finish follows a search that met the stop rule (``robust``: the centre
+            phase, :attr:`~grasprefine.objectives.robust.RobustConfig.centre_budget`). Off by default: on the
+            same 101 starts the centre phase spent 2.7 times the samples of the search and verification it
+            follows and verified 98 where the search's own grasps verified 99, with as many holding in
+            PyBullet (docs/benchmarks.md, "The centre phase after the learned refiner"). A run saved before
+            this setting existed resumes with it on, as it ran.
     """
 
     model_path: str | None = None
@@ -94,6 +100,7 @@ class LearnedConfig:
     fallback_after: int | None = None
     torch_threads: int = 1
     confirm: bool = False
+    centre: bool = False
 
     def __post_init__(self) -> None:
         require_counts(self, "proposals", "per_iteration", "torch_threads")
@@ -108,6 +115,11 @@ class LearnedRefiner(ConfiguredRefiner[LearnedConfig]):
 
     name: ClassVar[str] = "learned"
     config_type = LearnedConfig
+
+    @property
+    def finishes(self) -> bool:
+        """Whether the objective's finish (the centre phase) follows a search that met the stop rule."""
+        return self.config.centre
 
     @property
     def model(self) -> SavedModel:

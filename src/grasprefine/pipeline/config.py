@@ -203,9 +203,10 @@ _RENAMED_VALUES = {("sim", "world"): {"ideal": "paper"}}
 _SAVED_BEFORE: dict[str, Any] = {"judge_every_candidate": True}
 """Run settings added since runs were first saved, with the value that does what a run saved without them did
 (before ``judge_every_candidate``, a run estimated every candidate): an old run resumes as it began."""
-_SAVED_BEFORE_IN: dict[tuple[str, str], Any] = {("learned", "confirm"): True}
-"""The same for settings added to a table a run saves (section, key): before ``learned.confirm``, the learned
-refiner's search confirmed its robust successes like every search."""
+_SAVED_BEFORE_IN: dict[tuple[str, str], Any] = {("learned", "confirm"): True, ("learned", "centre"): True}
+"""The same for settings added to a table a run saves (section, key): before ``learned.confirm`` and
+``learned.centre``, the learned refiner's search confirmed its robust successes and was centred like every
+search."""
 
 
 _SCALARS: dict[type, tuple[tuple[type, ...], str]] = {
