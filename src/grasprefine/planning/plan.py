@@ -84,8 +84,8 @@ class PlanConfig:
     Attributes:
         method: a name of :data:`METHODS`.
         refiner: the refiner that improves the best candidate when it is not a robust success.
-        budget: uncertainty samples the refiner's search may simulate (the objective's centre phase and the
-            fresh verification come on top).
+        budget: uncertainty samples the refiner's search may simulate (the objective's centre phase, after a
+            refiner that has it, and the fresh verification come on top).
         mass_kg: the object's mass when the user knows it (weighed), kilograms; None: the world's default
             density times the reconstruction's volume (which the filled hidden side overestimates).
         friction: the object's sliding friction when known; None: the world's default material's.
