@@ -21,11 +21,11 @@ objective's fresh samples (50, p ≥ 0.9 by default; never used by a search). Sa
 the search's and the centre phase's; the wall time is the refinement's (search and centre), without the
 verification. With ``--transfer ENGINE`` the refined grasp is also executed in that model (``pybullet``: the
 floating gripper in PyBullet; ``ur5``: MuJoCo on the arm) with the N = 3 seeded trials of ``grasprefine
-transfer``, mapped from the MuJoCo view; it *holds* there when all 3 succeed. Every row (with its refined grasp)
-is appended to ``OUT/rows.jsonl`` as it finishes, with the settings digest, the centre budget, the threads, the
-confirmation, the learned refiner's ``--learned-fallback``, ``--learned-confirm`` and ``--learned-centre`` and
-(the learned refiner's and the cross-object DQN's) the digest of its model file, so an interrupted run resumes
-where it stopped and never mixes other settings in.
+transfer`` (a run's default), mapped from the MuJoCo view; it *holds* there when all 3 succeed. Every row
+(with its refined grasp) is appended to ``OUT/rows.jsonl`` as it finishes, with the settings digest, the
+centre budget, the threads, the confirmation, the learned refiner's ``--learned-fallback``,
+``--learned-confirm`` and ``--learned-centre`` and (the learned refiner's and the cross-object DQN's) the
+digest of its model file, so an interrupted run resumes where it stopped and never mixes other settings in.
 
 Prints one Markdown row per refiner: refinements, searches that met the stop rule, verified robust successes
 (with the Wilson interval), the median samples to a verified success (a refinement that does not verify
@@ -56,6 +56,7 @@ from grasprefine.objectives import make_objective
 from grasprefine.objectives.robust import RobustConfig
 from grasprefine.refinement import RefinementSession
 from grasprefine.sim import GraspSimulator, Perturbation, SimConfig, make_engine
+from grasprefine.sim.trial import TRIALS
 from grasprefine.stats import wilson_interval
 from grasprefine.types import GraspRect
 
@@ -74,10 +75,13 @@ LEARNED_OPTIONS = ("learned_fallback", "learned_confirm", "learned_centre")
 
 def variant_of(refiner: str, variant: dict) -> dict:
     """What of a run's settings a refiner's rows depend on: all but the learned refiner's own options for others;
-    for the learned refiner, ``learned_centre`` only where the centre budget is not 0."""
+    for the learned refiner the centre budget only where the centre phase follows its search (else 0 and
+    ``learned_centre`` off: rows made either way are the same)."""
     if refiner != "learned":
         return {k: v for k, v in variant.items() if k not in LEARNED_OPTIONS}
-    return variant | {"learned_centre": variant["learned_centre"] and variant["centre_budget"] > 0}
+    if variant["learned_centre"] and variant["centre_budget"] > 0:
+        return variant
+    return variant | {"learned_centre": False, "centre_budget": 0}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -139,10 +143,6 @@ def failed_start(job: tuple[str, int, Settings]) -> dict:
     }
 
 
-TRANSFER_TRIALS = 3
-"""Trials of a refined grasp in the transfer model (a run's N, as ``grasprefine transfer`` uses)."""
-
-
 def transfer_trials(sim: GraspSimulator, rect: GraspRect, settings: Settings) -> dict:
     """``rect`` executed in ``settings.transfer`` with the run's seeded trials: successes and whether it holds."""
     assert settings.transfer is not None
@@ -150,15 +150,15 @@ def transfer_trials(sim: GraspSimulator, rect: GraspRect, settings: Settings) ->
     config = settings.sim_config
     other = make_engine(sim.name, target_settings(settings.transfer, config))
     try:
-        results = [other.execute(world, Perturbation.draw(config.trial, 0, i)) for i in range(TRANSFER_TRIALS)]
+        results = [other.execute(world, Perturbation.draw(config.trial, 0, i)) for i in range(TRIALS)]
     finally:
         other.close()
     successes = sum(r.success for r in results)
     return {
         "engine": settings.transfer,
-        "trials": TRANSFER_TRIALS,
+        "trials": TRIALS,
         "successes": successes,
-        "holds": successes == TRANSFER_TRIALS,
+        "holds": successes == TRIALS,
     }
 
 
@@ -338,6 +338,8 @@ def main() -> None:
             and r.get("model") == models.get(r["refiner"])
             and (args.transfer is None or r.get("transfer", {}).get("engine") == args.transfer)
         ]
+        # One row per refinement: a start made again for its transfer trials keeps only its latest row.
+        done = list({(r["object"], tuple(r["start"]), r["refiner"], r["budget"]): r for r in done}.values())
         finished = {(r["object"], r["refiner"], r["budget"]) for r in done}
         jobs = [
             (spec, rect, name, budget, settings)

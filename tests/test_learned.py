@@ -164,8 +164,9 @@ def test_the_network_search_is_not_centred_unless_configured(bar_sim):
             results[centre] = run_refiner(refiner, session, seed=0, verify=False)
     default, centred = results[LearnedConfig().centre], results[True]
     assert default.solved and default.centre_trials_used == 0
-    assert centred.solved and centred.centre_trials_used > 0  # the same search, then the centre phase
-    assert centred.history == default.history  # the search itself is the same
+    assert centred.solved and centred.centre_trials_used > 0  # the centre phase after the search
+    # The same search's evaluations and samples either way: the setting acts only after it.
+    assert centred.history == default.history and centred.trials_used == default.trials_used
 
 
 def test_model_errors_are_one_clear_line(tmp_path):

@@ -386,13 +386,15 @@ def test_a_run_saved_before_judging_until_the_first_success_resumes_judging_ever
     assert config_from_dict(saved).judge_every_candidate  # what a run saved without the setting did
 
 
-@pytest.mark.parametrize("setting", ["confirm", "centre"])
-def test_a_run_saved_before_a_learned_refiners_setting_resumes_as_it_ran(setting):
+@pytest.mark.parametrize(("setting", "other"), [("confirm", "centre"), ("centre", "confirm")])
+def test_a_run_saved_before_a_learned_refiners_setting_resumes_as_it_ran(setting, other):
     saved = RunConfig(objective="robust").to_dict()
     assert saved["learned"][setting] is False
     assert not getattr(config_from_dict(saved).refiner_config("learned"), setting)
     del saved["learned"][setting]
-    assert getattr(config_from_dict(saved).refiner_config("learned"), setting)  # its search confirmed, was centred
+    resumed = config_from_dict(saved).refiner_config("learned")
+    assert getattr(resumed, setting)  # its search confirmed, or was centred, then
+    assert not getattr(resumed, other)  # a setting the run saved keeps its saved value
     assert getattr(run_config({"learned": {setting: True}}).refiner_config("learned"), setting)  # a TOML file's
 
 

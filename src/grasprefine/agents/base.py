@@ -55,7 +55,7 @@ class RefinementResult(SearchCounts):
         start_result: the start grasp's N-trial result (``robust``: its robust estimate).
         best: the best grasp found (by the objective's rank: a successful one before any that is not, under
             ``robust`` then a confident one, then mean score), after what the objective does once a search met
-            its stop rule (``robust``: the centre phase).
+            its stop rule (``robust``: the centre phase, after a refiner that ``finishes``).
         best_result: its N-trial result during the search (``robust``: its estimate; its confirmation when it
             was confirmed, over the centre phase's fixed samples when that phase moved it without ``confirm``).
         solved: whether the search's best grasp met the stop criterion.

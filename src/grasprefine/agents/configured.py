@@ -1,4 +1,5 @@
-"""The part of a refiner that its config decides: building it from the config, and whether it stops early."""
+"""The part of a refiner that its config decides: building it from the config, whether it stops early, and
+whether the objective finishes its search."""
 
 from __future__ import annotations
 
@@ -29,3 +30,9 @@ class ConfiguredRefiner(Generic[ConfigT]):
     def stops_early(self) -> bool:
         """Whether the search ends at the first grasp meeting the session's stop rule."""
         return self.config.early_stop
+
+    @property
+    def finishes(self) -> bool:
+        """Whether the objective's finish (``robust``: the centre phase) follows a search that met the stop rule:
+        True unless a refiner says otherwise."""
+        return True

@@ -78,11 +78,12 @@ class LearnedConfig:
             verified the same 99 without the confirmation, in 15 % fewer samples (docs/benchmarks.md, "31 more
             unseen starts"). A run saved before this setting existed resumes with it on, as it ran.
         centre: whether the objective's finish follows a search that met the stop rule (``robust``: the centre
-            phase, :attr:`~grasprefine.objectives.robust.RobustConfig.centre_budget`). Off by default: on the
-            same 101 starts the centre phase spent 2.7 times the samples of the search and verification it
-            follows and verified 98 where the search's own grasps verified 99, with as many holding in
-            PyBullet (docs/benchmarks.md, "The centre phase after the learned refiner"). A run saved before
-            this setting existed resumes with it on, as it ran.
+            phase, :attr:`~grasprefine.objectives.robust.RobustConfig.centre_budget`), a CEM fallback's
+            included. Off by default: on the same 101 starts the refinements with the centre phase spent 2.7
+            times the samples of those without (start, search and centre phase) and verified 98 where the
+            search's own grasps verified 99, with as many holding in PyBullet (docs/benchmarks.md, "The centre
+            phase after the learned refiner"). A run saved before this setting existed resumes with it on, as
+            it ran.
     """
 
     model_path: str | None = None

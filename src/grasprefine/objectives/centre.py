@@ -8,9 +8,10 @@ estimate of the phase is comparable (the samples the search drew are cached and 
 improves or the next estimate, with the confirmation below, could exceed ``centre_budget`` simulated samples.
 Climbing on one small sample set can pick a grasp that was lucky on it, so (with ``confirm``) the grasp it ends
 on is confirmed on its own fresh samples like a search's success: kept when the confirmation is a confident
-robust success (the stop rule), else the search's grasp is kept. It is the same for every refiner (the robust
-objective's :meth:`~grasprefine.objectives.robust.RobustObjective.finish`, which
-:func:`~grasprefine.agents.run_refiner` calls) and deterministic.
+robust success (the stop rule), else the search's grasp is kept. It is the same for every refiner that has it (the
+robust objective's :meth:`~grasprefine.objectives.robust.RobustObjective.finish`, which
+:func:`~grasprefine.agents.run_refiner` calls unless the refiner's ``finishes`` is False: the learned
+refiner's by default) and deterministic.
 """
 
 from __future__ import annotations

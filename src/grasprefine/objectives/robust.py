@@ -86,7 +86,8 @@ class RobustConfig:
         confidence: two-sided confidence of the Wilson interval.
         verify_samples: ``K_v``, fresh samples of a verification (:func:`verify_robust`).
         centre_budget: simulated samples a refinement may spend after its stop rule fires, centring the best
-            grasp (``docs/refinement.md``); 0 turns the centre phase off.
+            grasp (``docs/refinement.md``; after a refiner that ``finishes``: not the learned refiner's search
+            by default); 0 turns the centre phase off.
         centre_samples: the fixed number of samples (the first ones, so mostly cached) of each estimate of the
             centre phase, so that its estimates are comparable.
         confirm: in a refinement, a grasp that is a robust success on the search's samples is estimated again on
