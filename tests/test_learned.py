@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch
 
-from grasprefine.agents import REFINERS, LearnedConfig, LearnedRefiner, make_refiner, run_refiner
+from grasprefine.agents import REFINERS, LearnedConfig, LearnedRefiner, RefinementResult, make_refiner, run_refiner
 from grasprefine.agents.learned import ObjectiveMismatchWarning, PhysicsMismatchWarning, check_physics
 from grasprefine.envs import DEFAULT_OBJECT, DEFAULT_START, EnvConfig, GraspRefineEnv
 from grasprefine.learning.config import TrainConfig
@@ -137,32 +137,34 @@ def test_the_refiner_takes_the_model_of_its_world_and_objective_or_says_it_has_n
     ]
 
 
+CHEAP_ROBUST = RobustConfig(max_samples=10, min_samples=5, target_p=0.7, verify_samples=10, centre_samples=5)
+"""A cheap robust estimator under which the bar's searches accept and stop within a few grasps."""
+
+
+def _refine_the_bar(bar_sim, robust: RobustConfig, **settings) -> tuple[RefinementSession, RefinementResult]:
+    """The learned refiner, with the paper world's model and ``settings``, from the bar's bad start under
+    ``robust``: its session and result (not verified)."""
+    session = RefinementSession(bar_sim, DEFAULT_START, RobustObjective(robust), budget=120, workers=1)
+    refiner = LearnedRefiner(LearnedConfig(model_path=str(default_model_path()), **settings))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ObjectiveMismatchWarning)  # the paper world's model: any ranks here
+        return session, run_refiner(refiner, session, seed=0, verify=False)
+
+
 def test_the_network_search_asks_for_no_confirmation_unless_configured(bar_sim):
-    cheap = RobustConfig(max_samples=10, min_samples=5, target_p=0.7, verify_samples=10, centre_budget=0)
-    sessions = {}
-    for confirm in (False, True):
-        session = RefinementSession(bar_sim, DEFAULT_START, RobustObjective(cheap), budget=120, workers=1)
-        refiner = LearnedRefiner(LearnedConfig(model_path=str(default_model_path()), confirm=confirm))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", ObjectiveMismatchWarning)  # the paper world's model: any ranks here
-            run_refiner(refiner, session, seed=0, verify=False)
-        sessions[confirm] = session
-    default, confirmed = sessions[LearnedConfig().confirm], sessions[True]
+    uncentred = dataclasses.replace(CHEAP_ROBUST, centre_budget=0)
+    default, _ = _refine_the_bar(bar_sim, uncentred)
+    confirmed, _ = _refine_the_bar(bar_sim, uncentred, confirm=True)
+    assert not LearnedConfig().confirm
     assert any(e.result.success for e in default.history)  # it found successes, and none was confirmed
     assert default.cache.confirmations == 0 and {e.result.first_sample for e in default.history} == {0}
     assert confirmed.cache.confirmations > 0  # the same search with the confirmation asked for
 
 
 def test_the_network_search_is_not_centred_unless_configured(bar_sim):
-    cheap = RobustConfig(max_samples=10, min_samples=5, target_p=0.7, verify_samples=10, centre_samples=5)
-    results = {}
-    for centre in (False, True):
-        session = RefinementSession(bar_sim, DEFAULT_START, RobustObjective(cheap), budget=120, workers=1)
-        refiner = LearnedRefiner(LearnedConfig(model_path=str(default_model_path()), centre=centre))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", ObjectiveMismatchWarning)  # the paper world's model: any ranks here
-            results[centre] = run_refiner(refiner, session, seed=0, verify=False)
-    default, centred = results[LearnedConfig().centre], results[True]
+    _, default = _refine_the_bar(bar_sim, CHEAP_ROBUST)
+    _, centred = _refine_the_bar(bar_sim, CHEAP_ROBUST, centre=True)
+    assert not LearnedConfig().centre
     assert default.solved and default.centre_trials_used == 0
     assert centred.solved and centred.centre_trials_used > 0  # the centre phase after the search
     # The same search's evaluations and samples either way: the setting acts only after it.
