@@ -51,11 +51,11 @@ from grasprefine.agents import make_refiner, parse_refiner_budget, run_refiner
 from grasprefine.agents.learned import LearnedConfig
 from grasprefine.datasets import sha256
 from grasprefine.evaluation import evaluate_object
-from grasprefine.fidelity.transfer import TARGETS, target_settings
+from grasprefine.fidelity.transfer import TARGETS, seeded_trials, target_engine
 from grasprefine.objectives import make_objective
 from grasprefine.objectives.robust import RobustConfig
 from grasprefine.refinement import RefinementSession
-from grasprefine.sim import GraspSimulator, Perturbation, SimConfig, make_engine
+from grasprefine.sim import GraspSimulator, SimConfig
 from grasprefine.sim.trial import TRIALS
 from grasprefine.stats import wilson_interval
 from grasprefine.types import GraspRect
@@ -146,11 +146,9 @@ def failed_start(job: tuple[str, int, Settings]) -> dict:
 def transfer_trials(sim: GraspSimulator, rect: GraspRect, settings: Settings) -> dict:
     """``rect`` executed in ``settings.transfer`` with the run's seeded trials: successes and whether it holds."""
     assert settings.transfer is not None
-    world = sim.to_world(rect)
-    config = settings.sim_config
-    other = make_engine(sim.name, target_settings(settings.transfer, config))
+    other = target_engine(sim.name, settings.transfer, settings.sim_config)
     try:
-        results = [other.execute(world, Perturbation.draw(config.trial, 0, i)) for i in range(TRIALS)]
+        results = seeded_trials(other, sim.to_world(rect), 0, TRIALS)
     finally:
         other.close()
     successes = sum(r.success for r in results)

@@ -16,7 +16,7 @@ transfer rate of a refiner is its verified refined grasps that hold / its verifi
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,7 +24,7 @@ from typing import Any
 from grasprefine.fidelity.views import ObjectView, run_views
 from grasprefine.pipeline import open_run
 from grasprefine.robots import ROBOTS
-from grasprefine.sim import ENGINES, Perturbation, make_engine
+from grasprefine.sim import ENGINES, Engine, Perturbation, make_engine
 from grasprefine.sim.config import SimConfig
 from grasprefine.stats import wilson_interval
 from grasprefine.store import REFINED, START, RefinementRow, TransferRow, refined_kind
@@ -70,7 +70,7 @@ def run_transfer(run_dir: Path, target: str = "pybullet") -> TransferCheck:
         views, rendered = run_views(run, names)
         rows = []
         for name in names:
-            run_other = _engine(name, target, config.sim)
+            other = target_engine(name, target, config.sim)
             tried: dict[tuple[float, ...], list[TrialResult]] = {}  # every refiner of an object starts alike
             for refinement in (r for r in refinements if r.object == name):
                 for grasp, rect, mujoco_success in (
@@ -79,10 +79,7 @@ def run_transfer(run_dir: Path, target: str = "pybullet") -> TransferCheck:
                 ):
                     if rect.as_tuple() not in tried:
                         world = views[name].to_world(rect, config.sim)
-                        tried[rect.as_tuple()] = [
-                            run_other(world, Perturbation.draw(config.sim.trial, config.seed, i))
-                            for i in range(config.trials)
-                        ]
+                        tried[rect.as_tuple()] = seeded_trials(other, world, config.seed, config.trials)
                     results = tried[rect.as_tuple()]
                     rows.append(
                         TransferRow(
@@ -111,10 +108,16 @@ def target_settings(target: str, config: SimConfig) -> SimConfig:
     return dataclasses.replace(config, engine="mujoco", robot=target)
 
 
-def _engine(name: str, target: str, config: SimConfig) -> Callable[[WorldGrasp, Perturbation], TrialResult]:
-    """The trials of object ``name`` in ``target`` (:func:`target_settings`; the object loaded as the run's
-    simulator loads it, settled by the target's engine)."""
-    return make_engine(name, target_settings(target, config)).execute
+def target_engine(name: str, target: str, config: SimConfig) -> Engine:
+    """Object ``name`` in ``target`` (:func:`target_settings`; the object loaded as the run's simulator loads it,
+    settled by the target's engine)."""
+    return make_engine(name, target_settings(target, config))
+
+
+def seeded_trials(engine: Engine, world: WorldGrasp, seed: int, trials: int) -> list[TrialResult]:
+    """``trials`` trials of ``world`` in ``engine``, trial ``i`` under the perturbation drawn from ``(seed, i)``
+    with the engine's trial settings: a run's N trials, mapped from another model's view."""
+    return [engine.execute(world, Perturbation.draw(engine.config.trial, seed, i)) for i in range(trials)]
 
 
 def kind_of(row: TransferRow) -> str:
