@@ -13,7 +13,8 @@ from helpers import rect_at
 from typer.testing import CliRunner
 
 from grasprefine.cli import app
-from grasprefine.fidelity.transfer import TransferRate, run_transfer
+from grasprefine.fidelity import transfer
+from grasprefine.fidelity.transfer import TransferRate, run_transfer, target_engine
 from grasprefine.fidelity.views import ObjectView, simulator_view
 from grasprefine.pipeline import open_run
 from grasprefine.sim import GraspSimulator, Perturbation, SimConfig, TrialConfig
@@ -154,6 +155,22 @@ def test_transfer_records_count_every_grasp_and_the_rate_names_its_denominator(s
     report = (small_run / "report.md").read_text()
     assert f"| cem | pybullet | {cem['held']}/{cem['verified']}" in report
     assert "transfer rate: verified refined grasps holding (all trials) / verified in MuJoCo [95 % CI]" in report
+
+
+def test_transfer_closes_every_engine_it_opens(small_run, monkeypatch):
+    opened, closed = [], []
+
+    def tracked(*args, **kwargs):
+        engine = target_engine(*args, **kwargs)
+        opened.append(engine)
+        close = engine.close
+        monkeypatch.setattr(engine, "close", lambda: (closed.append(engine), close())[1])
+        return engine
+
+    monkeypatch.setattr(transfer, "target_engine", tracked)
+    check = run_transfer(small_run)
+    assert len(opened) == len({row.object for row in check.rows}) > 0  # one engine per object
+    assert closed == opened
 
 
 @pytest.fixture(scope="module")

@@ -17,12 +17,13 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from grasprefine.fidelity.views import ObjectView, run_views
-from grasprefine.pipeline import open_run
+from grasprefine.pipeline import RunConfig, open_run
 from grasprefine.robots import ROBOTS
 from grasprefine.sim import ENGINES, Engine, Perturbation, make_engine
 from grasprefine.sim.config import SimConfig
@@ -70,32 +71,43 @@ def run_transfer(run_dir: Path, target: str = "pybullet") -> TransferCheck:
         views, rendered = run_views(run, names)
         rows = []
         for name in names:
-            other = target_engine(name, target, config.sim)
-            tried: dict[tuple[float, ...], list[TrialResult]] = {}  # every refiner of an object starts alike
-            for refinement in (r for r in refinements if r.object == name):
-                for grasp, rect, mujoco_success in (
-                    (START, refinement.start, False),
-                    (REFINED, refinement.best, refinement.verified_success),
-                ):
-                    if rect.as_tuple() not in tried:
-                        world = views[name].to_world(rect, config.sim)
-                        tried[rect.as_tuple()] = seeded_trials(other, world, config.seed, config.trials)
-                    results = tried[rect.as_tuple()]
-                    rows.append(
-                        TransferRow(
-                            object=name,
-                            refiner=refinement.refiner,
-                            grasp=grasp,
-                            engine=target,
-                            mujoco_success=mujoco_success,
-                            successes=sum(r.success for r in results),
-                            samples=len(results),
-                            holds=all(r.success for r in results),
-                            outcomes=tuple(str(r.outcome) for r in results),
-                        )
-                    )
+            with closing(target_engine(name, target, config.sim)) as other:
+                rows += _object_rows(other, target, views[name], [r for r in refinements if r.object == name], config)
         run.store.put(rows)
     return TransferCheck(target, config.objective, tuple(rows), views, rendered)
+
+
+def _object_rows(
+    engine: Engine, target: str, view: ObjectView, refinements: Sequence[RefinementRow], config: RunConfig
+) -> list[TransferRow]:
+    """The start and the refined grasp of each of one object's ``refinements``, mapped from the run's view of
+    the object and tried with the run's seeded trials in ``engine`` (the object in ``target``)."""
+    tried: dict[tuple[float, ...], list[TrialResult]] = {}  # every refiner of an object starts alike
+    rows = []
+    for refinement in refinements:
+        for grasp, rect, mujoco_success in (
+            (START, refinement.start, False),
+            (REFINED, refinement.best, refinement.verified_success),
+        ):
+            if rect.as_tuple() not in tried:
+                tried[rect.as_tuple()] = seeded_trials(
+                    engine, view.to_world(rect, config.sim), config.seed, config.trials
+                )
+            results = tried[rect.as_tuple()]
+            rows.append(
+                TransferRow(
+                    object=refinement.object,
+                    refiner=refinement.refiner,
+                    grasp=grasp,
+                    engine=target,
+                    mujoco_success=mujoco_success,
+                    successes=sum(r.success for r in results),
+                    samples=len(results),
+                    holds=all(r.success for r in results),
+                    outcomes=tuple(str(r.outcome) for r in results),
+                )
+            )
+    return rows
 
 
 def target_settings(target: str, config: SimConfig) -> SimConfig:
