@@ -541,7 +541,7 @@ class RobustObjective:
     def stop_rule(self) -> str:
         """The stop rule in words."""
         decided_by = (
-            "its confirmation, or of its search estimate where the search asks for none (the learned refiner's)"
+            "its confirmation, or of its search estimate where the refiner asks for no confirmation"
             if self.config.confirm
             else "its search estimate"
         )
