@@ -13,6 +13,7 @@ import pytest
 from helpers import DEXNET_KIT
 from typer.testing import CliRunner
 
+from grasprefine.agents import CEMConfig, DQNConfig, LearnedConfig
 from grasprefine.cli import app
 from grasprefine.datasets import DATASETS, DatasetError, fetch
 from grasprefine.objects.urdfs import URDF_COUNT, urdfs_range
@@ -163,7 +164,7 @@ def test_run_and_refine_without_a_budget_or_refiners_get_their_objectives(tmp_pa
     import grasprefine.agents
     import grasprefine.refinement
 
-    sessions, refiners = [], []
+    sessions, refiners, configs = [], [], []
     real_session = grasprefine.refinement.RefinementSession
 
     def recorded_session(*args, **kwargs):
@@ -172,6 +173,7 @@ def test_run_and_refine_without_a_budget_or_refiners_get_their_objectives(tmp_pa
 
     def not_run(refiner, session, seed):
         refiners.append(refiner.name)
+        configs.append(refiner.config)
         raise KeyboardInterrupt  # the command stops there, as at Ctrl-C
 
     monkeypatch.setattr(grasprefine.refinement, "RefinementSession", recorded_session)
@@ -181,6 +183,36 @@ def test_run_and_refine_without_a_budget_or_refiners_get_their_objectives(tmp_pa
         runner.invoke(app, [*refine, *extra])
     assert [(s.objective.name, s.budget) for s in sessions] == [("robust", 1000), ("paper", 9000), ("robust", 300)]
     assert refiners == ["learned", "dqn", "cem"]
+    assert configs == [LearnedConfig(), DQNConfig(), CEMConfig()]
+    # --refiner-setting: the refiner's settings on top of its defaults, each value read as TOML.
+    settings = ["--refiner-setting", "centre=true", "--refiner-setting", "offset=[10, 10, 30, 10]"]
+    runner.invoke(app, [*refine, *settings, "--refiner-setting", "model_path=my models/m.pt"])
+    assert configs[-1] == LearnedConfig(centre=True, offset=(10.0, 10.0, 30.0, 10.0), model_path="my models/m.pt")
+
+
+@pytest.mark.parametrize(
+    ("setting", "message"),
+    [
+        ("centre", "write KEY=VALUE"),
+        ("=true", "write KEY=VALUE"),
+        ("centred=true", "unknown setting(s) learned.centred"),
+        ("centre=maybe", "learned.centre must be"),
+        ("proposals=0", "[learned]"),
+    ],
+)
+def test_a_bad_refiner_setting_is_one_line_before_anything_is_loaded(setting, message, monkeypatch):
+    import grasprefine.cli.grasps
+
+    def not_loaded(*args, **kwargs):
+        raise AssertionError("the object was loaded")
+
+    monkeypatch.setattr(grasprefine.cli.grasps, "make_engine", not_loaded)
+    refine = ["refine", "box:0.05x0.05x0.05", "--rect", "320", "240", "0", "70", "--refiner", "learned"]
+    for command in (refine, ["plan", "--depth", "d.png", "--camera", "c.json", "--refiner", "learned"]):
+        result = runner.invoke(app, [*command, "--refiner-setting", setting])
+        assert result.exit_code == 2, result.output
+        lines = result.output.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: --refiner-setting") and message in lines[0], lines
 
 
 def test_dataset_grasps_labels_robust_success_in_a_world_judged_by_it_and_train_learns_it(tmp_path, monkeypatch):

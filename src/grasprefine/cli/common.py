@@ -10,7 +10,8 @@ import dataclasses
 import functools
 import inspect
 import json
-from collections.abc import Callable
+import tomllib
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -99,6 +100,41 @@ ObjectiveOpt = Annotated[
         help=f"What makes a grasp successful: {OBJECTIVE_CHOICES[:-1]} (default: the world's: {WORLD_OBJECTIVES}).",
     ),
 ]
+RefinerSettingOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--refiner-setting",
+        metavar="KEY=VALUE",
+        help="One setting of the refiner, as its table in a run's TOML file writes it (e.g. centre=true for the "
+        "learned refiner, early_stop=false, offset=[10, 10, 30, 10]); repeat for more.",
+    ),
+]
+
+
+def refiner_config(name: str, pairs: Sequence[str] | None) -> Any:
+    """The settings of refiner ``name``: its defaults with ``--refiner-setting`` ``KEY=VALUE`` pairs on top, each
+    VALUE read as a TOML value (a bare word that is not one, such as a path, as text); one line and exit status 2
+    for a pair that is not ``KEY=VALUE``, an unknown refiner or key, or a value the refiner refuses."""
+    from grasprefine.agents import REFINERS
+    from grasprefine.pipeline.config import build
+
+    if name not in REFINERS:
+        fail(f"--refiner {name!r}: choose one of {names_of(REFINERS)}")
+    values: dict[str, Any] = {}
+    for pair in pairs or ():
+        key, equals, text = pair.partition("=")
+        if not equals or not key.strip():
+            fail(f"--refiner-setting {pair!r}: write KEY=VALUE (e.g. centre=true)")
+        try:
+            values[key.strip()] = tomllib.loads(f"value = {text.strip()}")["value"]
+        except tomllib.TOMLDecodeError:
+            values[key.strip()] = text.strip()
+    try:
+        return build(REFINERS[name].config, values, f"{name}.")
+    except ValueError as error:
+        fail(f"--refiner-setting: {error}")
+
+
 FallbackOpt = Annotated[
     bool,
     typer.Option(

@@ -18,6 +18,7 @@ from grasprefine.cli.common import (
     JsonOpt,
     ObjectArg,
     ObjectiveOpt,
+    RefinerSettingOpt,
     TrialSeedOpt,
     TrialsOpt,
     command,
@@ -28,6 +29,7 @@ from grasprefine.cli.common import (
     names_of,
     objective_of,
     rect_option,
+    refiner_config,
     simulated,
     world_objective,
 )
@@ -329,6 +331,7 @@ def refine(
             f"(default: {BUDGET_DEFAULTS}).",
         ),
     ] = None,
+    refiner_setting: RefinerSettingOpt = None,
     refiner_seed: Annotated[int, typer.Option(min=0, help="Seed of the refiner's own randomness.")] = 0,
     trials: Annotated[
         int, typer.Option(min=1, help="Trials per grasp (N) of the paper objective (robust: its samples decide).")
@@ -357,15 +360,17 @@ def refine(
 
     objective = world_objective(objective, simulation.world)
     judged_by = objective_of(objective, trials, stop_score)
+    refiner = judged_by.default_refiners[0] if refiner is None else refiner
+    settings = refiner_config(refiner, refiner_setting)  # checked before the object is loaded
     sim = make_engine(obj, simulation)
     start = GraspRect(*rect)
     budget = budget_or_default(judged_by, budget)
-    refiner = judged_by.default_refiners[0] if refiner is None else refiner
     session = RefinementSession(sim, start, judged_by, seed=seed, budget=budget)
-    result = run_refiner(make_refiner(refiner), session, seed=refiner_seed)
+    result = run_refiner(make_refiner(refiner, settings), session, seed=refiner_seed)
     payload = result.to_dict() | {
         "seed": seed,
         "refiner_seed": refiner_seed,
+        "refiner_settings": dataclasses.asdict(settings),
         "budget": budget,
         "world": simulation.world,
     }
@@ -385,7 +390,8 @@ def refine(
             else ""
         )
         return [
-            f"{obj} ({simulation.world} world, {objective} objective): {refiner} from "
+            f"{obj} ({simulation.world} world, {objective} objective): {refiner}"
+            f"{' (' + ', '.join(refiner_setting) + ')' if refiner_setting else ''} from "
             f"{tuple(round(v, 2) for v in start.as_tuple())} "
             f"(score {result.start_result.score:+.3f})",
             f"  best {tuple(round(v, 2) for v in result.best.as_tuple())}: score {result.best_result.score:+.3f}, "

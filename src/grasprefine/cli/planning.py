@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import Annotated
@@ -16,11 +17,13 @@ from grasprefine.cli.common import (
     GripForceOpt,
     GripperOpt,
     JsonOpt,
+    RefinerSettingOpt,
     choices,
     command,
     emit,
     fail,
     names_of,
+    refiner_config,
     sim_config,
 )
 from grasprefine.labeling.capture import Capture
@@ -49,6 +52,7 @@ def plan(
     budget: Annotated[
         int, typer.Option(min=0, help="Uncertainty samples the refiner may simulate.")
     ] = PlanConfig.budget,
+    refiner_setting: RefinerSettingOpt = None,
     top: Annotated[int, typer.Option(min=1, help="Grasps to return, best first.")] = PlanConfig.top,
     seed: Annotated[int, typer.Option(min=0, help="Seed of the uncertainty samples and the refiner.")] = 0,
     model: Annotated[
@@ -78,8 +82,7 @@ def plan(
 
     if method not in METHODS:
         fail(f"--method {method!r}: choose one of {names_of(METHODS)}")
-    if refiner not in REFINERS:
-        fail(f"--refiner {refiner!r}: choose one of {names_of(REFINERS)}")
+    settings = refiner_config(refiner, refiner_setting)
     if model is not None and method == "reconstruct":
         fail(f"--model {model}: only --method network, network-first and both judge by a learned model")
     for option, value in (("--mass-kg", mass_kg), ("--friction", friction)):
@@ -91,6 +94,7 @@ def plan(
     config = PlanConfig(
         method=method,
         refiner=refiner,
+        refiner_config=settings,
         budget=budget,
         top=top,
         seed=seed,
@@ -101,7 +105,7 @@ def plan(
     simulation = sim_config("auto", world, gripper=gripper, grip_force=grip_force)
     progress = None if as_json else (lambda stage: typer.echo(f"… {stage}", err=True))
     result = plan_capture(capture, config, simulation, transform, progress=progress)
-    payload = result.to_dict() | {"depth": str(depth)}
+    payload = result.to_dict() | {"depth": str(depth), "refiner_settings": dataclasses.asdict(settings)}
     folder = out or Path("runs") / "plan" / depth.stem
     payload["overlay"] = str(_write_overlay(result, capture, picture, simulation.gripper.pad_size[1], folder))
     (folder / "plan.json").write_text(json.dumps(payload, indent=2) + "\n")

@@ -84,6 +84,7 @@ class PlanConfig:
     Attributes:
         method: a name of :data:`METHODS`.
         refiner: the refiner that improves the best candidate when it is not a robust success.
+        refiner_config: its settings, an instance of its config class (e.g. ``CEMConfig``); None: its defaults.
         budget: uncertainty samples the refiner's search may simulate (the objective's centre phase, after a
             refiner that has it, and the fresh verification come on top).
         mass_kg: the object's mass when the user knows it (weighed), kilograms; None: the world's default
@@ -102,6 +103,7 @@ class PlanConfig:
 
     method: str = "reconstruct"
     refiner: str = "cem"
+    refiner_config: Any = None
     budget: int = 300
     top: int = 3
     seed: int = 0
@@ -456,7 +458,7 @@ def judge_on_reconstruction(
         inputs.say(f"refining {best_source} with {config.refiner} ({config.budget} samples at most)")
         began = time.perf_counter()
         session = RefinementSession(sim, best.rect, objective, seed=config.seed, budget=config.budget)
-        result = run_refiner(make_refiner(config.refiner), session, seed=config.seed)
+        result = run_refiner(make_refiner(config.refiner, config.refiner_config), session, seed=config.seed)
         seconds["refine"] = time.perf_counter() - began
         if result.verification is not None:
             found.insert(0, (result.verification, f"refined by {config.refiner} from {best_source}"))
