@@ -190,6 +190,19 @@ def test_run_and_refine_without_a_budget_or_refiners_get_their_objectives(tmp_pa
     assert configs[-1] == LearnedConfig(centre=True, offset=(10.0, 10.0, 30.0, 10.0), model_path="my models/m.pt")
 
 
+def test_refine_shows_its_progress_on_a_terminal_and_only_the_result_on_stdout(monkeypatch):
+    import grasprefine.cli.common
+
+    refine = ["refine", "--world", "paper", "box:0.05x0.05x0.05", "--rect", "320", "240", "90", "40"]
+    assert "search:" not in runner.invoke(app, [*refine, "--refiner", "random", "--budget", "6"]).stderr  # a file
+    monkeypatch.setattr(grasprefine.cli.common, "stderr_is_terminal", lambda: True)
+    result = runner.invoke(app, [*refine, "--refiner", "random", "--budget", "6"])
+    assert result.exit_code == 0, result.output
+    assert "search: 0/6 trials" in result.stderr and "verification: 6/6 trials" in result.stderr
+    assert "\r" not in result.stdout and result.stdout.startswith("box:0.05x0.05x0.05 (paper world")
+    assert "search:" not in runner.invoke(app, [*refine, "--refiner", "random", "--budget", "6", "--json"]).output
+
+
 @pytest.mark.parametrize(
     ("setting", "message"),
     [

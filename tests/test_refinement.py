@@ -286,6 +286,26 @@ def test_every_refiner_rescues_the_failed_bar_grasp(bar, name):
     assert result.verification.trials[0].seed == 0 and result.verification != result.best_result  # fresh trials
 
 
+@pytest.mark.parametrize("name", ["cem", "learned"])
+def test_progress_follows_the_budget_through_search_finish_and_verification(bar, name):
+    seen = []
+    session = RefinementSession(
+        bar,
+        DEFAULT_START,
+        budget=PaperObjective.default_budget,
+        progress=lambda stage, s: seen.append((stage, s.trials_used, s.solved)),
+    )
+    result = run_refiner(make_refiner(name), session, seed=0)
+    assert result.solved  # so that the finish, where the refiner has one, is called
+    stages = [stage for stage, _, _ in seen]
+    searched = stages.count("search")
+    finish = ["finish"] if make_refiner(name).finishes else []  # the learned refiner's search is not finished
+    assert searched >= 2 and stages == ["search"] * searched + finish + ["verification"]
+    spent = [used for stage, used, _ in seen if stage == "search"]
+    assert spent[0] == len(result.start_result.trials) and spent == sorted(spent) and spent[-1] == result.trials_used
+    assert seen[-1] == ("verification", result.trials_used, True)
+
+
 def test_refine_cli_prints_json_draws_the_figure_and_keeps_the_result(tmp_path):
     result = CliRunner().invoke(
         app,

@@ -192,8 +192,12 @@ def run_refiner(refiner: Refiner, session: RefinementSession, seed: int = 0, ver
     objective, context = session.objective, session.context
     solved = session.solved
     finishes = solved and getattr(refiner, "finishes", True)  # an optional member of the protocol
+    if finishes:
+        session.report("finish")
     finish = objective.finish(context, session.lattice(), session.best, session.cache) if finishes else None
     best = session.best if finish is None else finish.best
+    if verify:
+        session.report("verification")
     verification = objective.verify(context, best.rect, session.cache) if verify else None
     return RefinementResult(
         refiner=refiner.name,

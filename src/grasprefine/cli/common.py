@@ -6,12 +6,14 @@ Importing it loads the registries the help texts quote (worlds, robots, objectiv
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import inspect
 import json
+import sys
 import tomllib
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -148,6 +150,34 @@ def fail(error: Exception | str) -> None:
     """End the command: one line ``error: …`` on stderr, exit status 2."""
     typer.echo(f"error: {error}", err=True)
     raise typer.Exit(code=2)
+
+
+def stderr_is_terminal() -> bool:
+    """Whether stderr is a terminal: progress bars are drawn only there (a log file gets no bar)."""
+    return sys.stderr.isatty()
+
+
+@contextlib.contextmanager
+def refinement_progress(budget: int, unit: str, disable: bool) -> Iterator[Callable[[str, Any], None]]:
+    """A progress bar on stderr for one refinement, as the session's ``progress`` callback: its stage, what it
+    has simulated of ``budget`` (in ``unit``), and the best grasp so far; gone once the block ends. Off where
+    ``disable`` or stderr is no terminal."""
+    from tqdm import tqdm
+
+    disable = disable or not stderr_is_terminal()
+
+    bar_format = f"{{desc}}: {{n_fmt}}/{{total_fmt}} {unit} [{{elapsed}}<{{remaining}}]{{postfix}}"
+    with tqdm(total=budget, desc="search", bar_format=bar_format, leave=False, file=sys.stderr, disable=disable) as bar:
+
+        def show(stage: str, session: Any) -> None:
+            if session.best is not None:
+                met = ", stop rule met" if session.solved else ""
+                bar.set_postfix_str(f"best {session.best.score:+.3f}{met}", refresh=False)
+            if stage != bar.desc:
+                bar.set_description_str(stage)  # drawn at once
+            bar.update(min(session.trials_used, budget) - bar.n)  # drawn at most every 0.1 s
+
+        yield show
 
 
 def command(function: Callable[..., None]) -> Callable[..., None]:

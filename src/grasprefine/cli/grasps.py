@@ -29,6 +29,7 @@ from grasprefine.cli.common import (
     names_of,
     objective_of,
     rect_option,
+    refinement_progress,
     refiner_config,
     simulated,
     world_objective,
@@ -365,8 +366,9 @@ def refine(
     sim = make_engine(obj, simulation)
     start = GraspRect(*rect)
     budget = budget_or_default(judged_by, budget)
-    session = RefinementSession(sim, start, judged_by, seed=seed, budget=budget)
-    result = run_refiner(make_refiner(refiner, settings), session, seed=refiner_seed)
+    with refinement_progress(budget, judged_by.budget_unit, disable=as_json) as progress:
+        session = RefinementSession(sim, start, judged_by, seed=seed, budget=budget, progress=progress)
+        result = run_refiner(make_refiner(refiner, settings), session, seed=refiner_seed)
     payload = result.to_dict() | {
         "seed": seed,
         "refiner_seed": refiner_seed,

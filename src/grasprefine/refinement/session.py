@@ -17,7 +17,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -59,6 +59,10 @@ class RefinementSession:
         workers: threads for the trials of one batch (None: one per core).
         cache: the objective's cache (``objective.new_cache()`` when None; share one between sessions of one
             object and objective to reuse results).
+        progress: called as ``progress(stage, session)`` after each charge to the budget (stage ``"search"``)
+            and by :func:`~grasprefine.agents.run_refiner` before the objective's finish (``"finish"``; under
+            ``robust`` the centre phase) and the verification (``"verification"``): what a progress bar needs.
+            None: nothing is called.
 
     It keeps what the search spent as it goes: ``trials_used``, ``evaluations``, ``cache_hits``, ``best``,
     ``history`` (every evaluation) and ``look_spans`` (each :meth:`screen`: its trials before and after, and
@@ -72,6 +76,7 @@ class RefinementSession:
     budget: int | None = None
     workers: int | None = None
     cache: Any = None
+    progress: Callable[[str, RefinementSession], None] | None = None
     trials_used: int = 0
     evaluations: int = 0
     cache_hits: int = 0
@@ -120,6 +125,7 @@ class RefinementSession:
         for one in judged:
             self.trials_used += one.simulated
             evaluations.append(self._record(one.judgement, cached=one.simulated == 0))
+        self.report("search")
         if len(judged) < len(rects):
             raise BudgetExhaustedError(f"budget of {self.budget} trials spent")
         return evaluations
@@ -133,6 +139,7 @@ class RefinementSession:
         before = self.trials_used
         self.trials_used += sum(look.simulated for look in looks)
         self.look_spans.append((before, self.trials_used, len(looks)))
+        self.report("search")
         if len(looks) < len(rects):
             raise BudgetExhaustedError(f"budget of {self.budget} trials spent")
         return [look.judgement for look in looks]
@@ -160,6 +167,11 @@ class RefinementSession:
                 raise
         finally:
             self.budget = budget
+
+    def report(self, stage: str) -> None:
+        """Tell :attr:`progress`, if set, that the session is at ``stage``."""
+        if self.progress is not None:
+            self.progress(stage, self)
 
     def meets_stop(self, result: Judgement) -> bool:
         """Whether a search may end at ``result`` (the objective's stop rule)."""
