@@ -13,7 +13,7 @@ import pytest
 from helpers import DEXNET_KIT
 from typer.testing import CliRunner
 
-from grasprefine.agents import CEMConfig, DQNConfig, LearnedConfig
+from grasprefine.agents import REFINERS, CEMConfig, CEMThenScreenConfig, DQNConfig, LearnedConfig, ScreenConfig
 from grasprefine.cli import app
 from grasprefine.datasets import DATASETS, DatasetError, fetch
 from grasprefine.objects.urdfs import URDF_COUNT, urdfs_range
@@ -184,36 +184,61 @@ def test_run_and_refine_without_a_budget_or_refiners_get_their_objectives(tmp_pa
     assert [(s.objective.name, s.budget) for s in sessions] == [("robust", 1000), ("paper", 9000), ("robust", 300)]
     assert refiners == ["learned", "dqn", "cem"]
     assert configs == [LearnedConfig(), DQNConfig(), CEMConfig()]
-    # --refiner-setting: the refiner's settings on top of its defaults, each value read as TOML.
-    settings = ["--refiner-setting", "centre=true", "--refiner-setting", "offset=[10, 10, 30, 10]"]
-    runner.invoke(app, [*refine, *settings, "--refiner-setting", "model_path=my models/m.pt"])
-    assert configs[-1] == LearnedConfig(centre=True, offset=(10.0, 10.0, 30.0, 10.0), model_path="my models/m.pt")
+    # --refiner-setting: the refiner's settings on top of its defaults, each pair read as a TOML line.
+    model = tmp_path / "my models" / "m=1.pt"
+    model.parent.mkdir()
+    model.write_bytes(b"")
+    for path in (str(model), f'"{model}"'):  # a bare path is text, a quoted one a TOML string
+        runner.invoke(app, [*refine, *_settings("centre=true", "offset=[10, 10, 30, 10]", f"model_path={path}")])
+        assert configs[-1] == LearnedConfig(centre=True, offset=(10.0, 10.0, 30.0, 10.0), model_path=str(model))
+    nested = _settings("cem={samples = 24}", "cem.smoothing=0.5", "screen.look_share=0.5")
+    runner.invoke(app, [*refine, "--refiner", "cem-screen", *nested])
+    assert configs[-1] == CEMThenScreenConfig(
+        cem=CEMConfig(samples=24, smoothing=0.5), screen=ScreenConfig(look_share=0.5)
+    )
+
+
+def _settings(*pairs: str) -> list[str]:
+    """``--refiner-setting PAIR`` for each pair."""
+    return [word for pair in pairs for word in ("--refiner-setting", pair)]
 
 
 def test_refine_shows_its_progress_on_a_terminal_and_only_the_result_on_stdout(monkeypatch):
     import grasprefine.cli.common
 
     refine = ["refine", "--world", "paper", "box:0.05x0.05x0.05", "--rect", "320", "240", "90", "40"]
-    assert "search:" not in runner.invoke(app, [*refine, "--refiner", "random", "--budget", "6"]).stderr  # a file
+    refine += ["--refiner", "random", "--budget", "6"]
+    to_a_file = runner.invoke(app, refine)
+    assert to_a_file.exit_code == 0 and to_a_file.stderr == "", to_a_file.output
     monkeypatch.setattr(grasprefine.cli.common, "stderr_is_terminal", lambda: True)
-    result = runner.invoke(app, [*refine, "--refiner", "random", "--budget", "6"])
+    result = runner.invoke(app, refine)
     assert result.exit_code == 0, result.output
-    assert "search: 0/6 trials" in result.stderr and "verification: 6/6 trials" in result.stderr
-    assert "\r" not in result.stdout and result.stdout.startswith("box:0.05x0.05x0.05 (paper world")
-    assert "search:" not in runner.invoke(app, [*refine, "--refiner", "random", "--budget", "6", "--json"]).output
+    assert "search: 0/6 trials" in result.stderr and "verification after 6/6 trials of search" in result.stderr
+    wall = re.compile(r"\d+\.\d s$", re.MULTILINE)  # the one figure that differs between two refinements
+    assert wall.sub("", result.stdout) == wall.sub("", to_a_file.stdout)  # the bar leaves stdout as it was
+    as_json = runner.invoke(app, [*refine, "--json"])
+    assert as_json.exit_code == 0 and as_json.stderr == "" and json.loads(as_json.stdout)["trials_used"] == 6
 
 
 @pytest.mark.parametrize(
-    ("setting", "message"),
+    ("settings", "message"),
     [
-        ("centre", "write KEY=VALUE"),
-        ("=true", "write KEY=VALUE"),
-        ("centred=true", "unknown setting(s) learned.centred"),
-        ("centre=maybe", "learned.centre must be"),
-        ("proposals=0", "[learned]"),
+        (["centre"], "write one KEY=VALUE"),
+        (["=true"], "write one KEY=VALUE"),
+        (["model_path="], "write one KEY=VALUE"),
+        (["centre=true\nconfirm=true"], "write one KEY=VALUE"),
+        (["centre=true", "centre=false"], "centre is given twice"),
+        (['model_path="unclosed'], "is no TOML value"),
+        (["cen tre=true"], "'cen tre' is no setting name"),
+        (["centred=true"], "unknown setting(s) learned.centred"),
+        (["cem.samples=24"], "unknown setting(s) learned.cem"),
+        (["centre=maybe"], "learned.centre must be"),
+        (["proposals=0"], "[learned] proposals must be at least 1"),
+        (["elite_fraction=2"], "[learned] elite_fraction must be in (0, 1]"),
+        (["model_path=no-such.pt"], "model_path=no-such.pt: no such file"),
     ],
 )
-def test_a_bad_refiner_setting_is_one_line_before_anything_is_loaded(setting, message, monkeypatch):
+def test_a_bad_refiner_setting_is_one_line_before_anything_is_loaded(settings, message, monkeypatch):
     import grasprefine.cli.grasps
 
     def not_loaded(*args, **kwargs):
@@ -222,10 +247,18 @@ def test_a_bad_refiner_setting_is_one_line_before_anything_is_loaded(setting, me
     monkeypatch.setattr(grasprefine.cli.grasps, "make_engine", not_loaded)
     refine = ["refine", "box:0.05x0.05x0.05", "--rect", "320", "240", "0", "70", "--refiner", "learned"]
     for command in (refine, ["plan", "--depth", "d.png", "--camera", "c.json", "--refiner", "learned"]):
-        result = runner.invoke(app, [*command, "--refiner-setting", setting])
+        result = runner.invoke(app, [*command, *_settings(*settings)])
         assert result.exit_code == 2, result.output
         lines = result.output.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: --refiner-setting") and message in lines[0], lines
+
+
+def test_an_unknown_refiner_is_one_line_before_anything_is_loaded():
+    refine = ["refine", "box:0.05x0.05x0.05", "--rect", "320", "240", "0", "70"]
+    for command in (refine, ["plan", "--depth", "d.png", "--camera", "c.json"]):
+        result = runner.invoke(app, [*command, "--refiner", "nope"])
+        assert result.exit_code == 2, result.output
+        assert result.output.strip() == f"error: --refiner 'nope': choose one of {', '.join(REFINERS)}"
 
 
 def test_dataset_grasps_labels_robust_success_in_a_world_judged_by_it_and_train_learns_it(tmp_path, monkeypatch):

@@ -3,6 +3,7 @@ handed back in, and ``grasprefine plan`` end to end on a rendered capture (and i
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import warnings
@@ -351,3 +352,27 @@ def test_both_judges_the_networks_proposals_on_the_reconstruction(box_capture):
     assert grasp.judged_by == "simulation on the reconstruction" and grasp.samples >= 10
     assert grasp.source.startswith("network search from candidate")
     assert "network" in plan.seconds and grasp.p >= 0.9
+
+
+def test_a_plan_whose_candidates_all_fail_refines_the_best_and_records_the_refinement(box_capture, monkeypatch):
+    from grasprefine.agents import CEMConfig
+    from grasprefine.objectives.robust import RobustConfig
+    from grasprefine.planning import PlanConfig, plan_capture
+    from grasprefine.planning import plan as planning
+    from grasprefine.sim import SimConfig
+
+    judged = planning.estimate_robust  # the candidates' judge only: the refinement estimates as it does
+    monkeypatch.setattr(planning, "estimate_robust", lambda *a, **k: dataclasses.replace(judged(*a, **k), trials=()))
+    sim, _ = box_capture
+    cheap = RobustConfig(max_samples=4, min_samples=2, batch=2, verify_samples=4, centre_budget=0, confirm=False)
+    settings = CEMConfig(samples=4)
+    config = PlanConfig(top=1, budget=8, robust=cheap, refiner_config=settings)
+    plan = plan_capture(overhead_capture(sim), config, SimConfig(world="paper"))
+    refinement = plan.to_dict()["refinement"]
+    assert refinement["refiner"] == "cem" and refinement["settings"] == dataclasses.asdict(settings)
+    assert 0 < refinement["trials_used"] <= 8 and refinement["centre_trials_used"] == 0
+    refined = [g for g in plan.grasps if g.source.startswith("refined by cem from ")]
+    assert refined == list(plan.grasps[:1]) and refined[0].samples == 4  # the verification's fresh samples rank first
+    assert refinement["verified_success"] == (refined[0].p >= cheap.target_p)
+    with pytest.raises(ValueError, match="refiner 'dqn' takes a DQNConfig, got CEMConfig"):
+        PlanConfig(refiner="dqn", refiner_config=settings)

@@ -337,6 +337,7 @@ def test_refine_cli_prints_json_draws_the_figure_and_keeps_the_result(tmp_path):
     ):
         assert key in payload
     assert payload["verified_success"] is True and math.isfinite(payload["best_score"])
+    assert payload["refiner_settings"] == json.loads(json.dumps(dataclasses.asdict(CEMConfig())))  # every setting
     assert (tmp_path / "refinement.png").stat().st_size > 10_000
     assert json.loads((tmp_path / "refinement.json").read_text()) == payload  # kept to compare refinements later
 

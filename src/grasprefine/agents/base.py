@@ -173,6 +173,21 @@ def require_counts(config: Any, *names: str) -> None:
             raise ValueError(f"{name} must be at least 1, got {getattr(config, name)}")
 
 
+def require_fractions(config: Any, *names: str) -> None:
+    """Raise a ValueError naming the first of ``config``'s fields ``names`` outside (0, 1] (a share or a weight)."""
+    for name in names:
+        if not 0 < getattr(config, name) <= 1:
+            raise ValueError(f"{name} must be in (0, 1], got {getattr(config, name)}")
+
+
+def require_positive(config: Any, *names: str) -> None:
+    """Raise a ValueError naming the first of ``config``'s fields ``names`` (tuples of lengths or scales) with a
+    value that is not above 0."""
+    for name in names:
+        if not all(value > 0 for value in getattr(config, name)):
+            raise ValueError(f"{name} must be above 0 in every coordinate, got {getattr(config, name)}")
+
+
 def run_refiner(refiner: Refiner, session: RefinementSession, seed: int = 0, verify: bool = True) -> RefinementResult:
     """Evaluate the start grasp, run ``refiner``'s search, let the objective finish it, verify the best grasp.
 

@@ -12,7 +12,7 @@ from typing import ClassVar
 import numpy as np
 
 from grasprefine import EPISODE_STEPS
-from grasprefine.agents.base import EpisodeLog
+from grasprefine.agents.base import EpisodeLog, require_counts, require_fractions, require_positive
 from grasprefine.agents.configured import ConfiguredRefiner
 from grasprefine.refinement import MOVES, N_ACTIONS, GraspLattice, RefinementSession
 from grasprefine.types import GraspRect, wrap_angle_deg
@@ -31,6 +31,9 @@ class RandomWalkConfig:
 
     episode_steps: int = EPISODE_STEPS
     early_stop: bool = True
+
+    def __post_init__(self) -> None:
+        require_counts(self, "episode_steps")
 
 
 class RandomWalkRefiner(ConfiguredRefiner[RandomWalkConfig]):
@@ -75,6 +78,10 @@ class HillClimbConfig:
 
     restart_radius: tuple[int, int, int, int] = (12, 12, 12, 6)
     early_stop: bool = True
+
+    def __post_init__(self) -> None:
+        if any(radius < 0 for radius in self.restart_radius):
+            raise ValueError(f"restart_radius must not be negative, got {self.restart_radius}")
 
 
 class HillClimbRefiner(ConfiguredRefiner[HillClimbConfig]):
@@ -124,6 +131,13 @@ class CEMConfig:
     min_std: tuple[float, float, float, float] = (1.0, 1.0, 2.0, 1.0)
     smoothing: float = 0.8
     early_stop: bool = True
+
+    def __post_init__(self) -> None:
+        require_counts(self, "samples")
+        if self.iterations is not None:
+            require_counts(self, "iterations")
+        require_fractions(self, "elite_fraction", "smoothing")
+        require_positive(self, "initial_std", "min_std")
 
 
 class CEMRefiner(ConfiguredRefiner[CEMConfig]):

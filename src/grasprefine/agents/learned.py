@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from grasprefine.agents.base import EpisodeLog, require_counts
+from grasprefine.agents.base import EpisodeLog, require_counts, require_fractions, require_positive
 from grasprefine.agents.baselines import CEMConfig, CEMRefiner
 from grasprefine.agents.configured import ConfiguredRefiner
 from grasprefine.agents.threads import torch_threads
@@ -105,6 +105,12 @@ class LearnedConfig:
 
     def __post_init__(self) -> None:
         require_counts(self, "proposals", "per_iteration", "torch_threads")
+        require_fractions(self, "elite_fraction", "smoothing")
+        require_positive(self, "initial_std", "min_std", "kernel")
+        if any(half < 0 for half in self.offset) or self.min_separation < 0:
+            raise ValueError(
+                f"offset and min_separation must not be negative, got {self.offset}, {self.min_separation}"
+            )
         if self.fallback_after is not None and self.fallback_after < 1:
             raise ValueError(
                 f"learned fallback_after must be a positive sample count or None, got {self.fallback_after}"

@@ -15,7 +15,7 @@ import sys
 import tomllib
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, NoReturn
 
 import typer
 
@@ -115,8 +115,10 @@ RefinerSettingOpt = Annotated[
 
 def refiner_config(name: str, pairs: Sequence[str] | None) -> Any:
     """The settings of refiner ``name``: its defaults with ``--refiner-setting`` ``KEY=VALUE`` pairs on top, each
-    VALUE read as a TOML value (a bare word that is not one, such as a path, as text); one line and exit status 2
-    for a pair that is not ``KEY=VALUE``, an unknown refiner or key, or a value the refiner refuses."""
+    read as the TOML line ``KEY = VALUE`` (a dotted KEY reaches into a nested table; a VALUE that is no TOML value
+    and starts with no quote or bracket, such as a path, is text). One line and exit status 2 for a pair that is
+    not one ``KEY=VALUE`` line, a key given twice, an unknown refiner or key, a value the refiner refuses, or a
+    ``model_path`` that is no file: all before anything is loaded."""
     from grasprefine.agents import REFINERS
     from grasprefine.pipeline.config import build
 
@@ -124,17 +126,42 @@ def refiner_config(name: str, pairs: Sequence[str] | None) -> Any:
         fail(f"--refiner {name!r}: choose one of {names_of(REFINERS)}")
     values: dict[str, Any] = {}
     for pair in pairs or ():
-        key, equals, text = pair.partition("=")
-        if not equals or not key.strip():
-            fail(f"--refiner-setting {pair!r}: write KEY=VALUE (e.g. centre=true)")
-        try:
-            values[key.strip()] = tomllib.loads(f"value = {text.strip()}")["value"]
-        except tomllib.TOMLDecodeError:
-            values[key.strip()] = text.strip()
+        _merge_setting(values, _setting_line(pair), pair)
     try:
-        return build(REFINERS[name].config, values, f"{name}.")
+        config = build(REFINERS[name].config, values, f"{name}.")
     except ValueError as error:
         fail(f"--refiner-setting: {error}")
+    model_path = values.get("model_path")
+    if isinstance(model_path, str) and not Path(model_path).is_file():
+        fail(f"--refiner-setting model_path={model_path}: no such file")
+    return config
+
+
+def _setting_line(pair: str) -> dict[str, Any]:
+    """``KEY=VALUE`` as the TOML line ``KEY = VALUE`` reads it (see :func:`refiner_config`)."""
+    key, equals, text = (part.strip() for part in pair.partition("="))
+    if not equals or not key or not text or "\n" in pair:
+        fail(f"--refiner-setting {pair!r}: write one KEY=VALUE (e.g. centre=true)")
+    try:
+        return tomllib.loads(f"{key} = {text}")
+    except tomllib.TOMLDecodeError as error:
+        if text[0] in "\"'[{":
+            fail(f"--refiner-setting {pair!r}: {text} is no TOML value ({error})")
+    try:
+        return tomllib.loads(f"{key} = {json.dumps(text)}")  # a bare word: the text itself
+    except tomllib.TOMLDecodeError:
+        fail(f"--refiner-setting {pair!r}: {key!r} is no setting name")
+
+
+def _merge_setting(values: dict[str, Any], setting: dict[str, Any], pair: str) -> None:
+    """Put ``setting`` (one pair's, perhaps nested) into ``values``; a setting given twice ends the command."""
+    for key, value in setting.items():
+        if isinstance(value, dict) and isinstance(values.get(key), dict):
+            _merge_setting(values[key], value, pair)
+        elif key in values:
+            fail(f"--refiner-setting {pair!r}: {key} is given twice")
+        else:
+            values[key] = value
 
 
 FallbackOpt = Annotated[
@@ -146,7 +173,7 @@ FallbackOpt = Annotated[
 ]
 
 
-def fail(error: Exception | str) -> None:
+def fail(error: Exception | str) -> NoReturn:
     """End the command: one line ``error: …`` on stderr, exit status 2."""
     typer.echo(f"error: {error}", err=True)
     raise typer.Exit(code=2)
@@ -158,24 +185,29 @@ def stderr_is_terminal() -> bool:
 
 
 @contextlib.contextmanager
-def refinement_progress(budget: int, unit: str, disable: bool) -> Iterator[Callable[[str, Any], None]]:
-    """A progress bar on stderr for one refinement, as the session's ``progress`` callback: its stage, what it
-    has simulated of ``budget`` (in ``unit``), and the best grasp so far; gone once the block ends. Off where
-    ``disable`` or stderr is no terminal."""
+def refinement_progress(budget: int, unit: str, disable: bool) -> Iterator[Callable[[str, Any], None] | None]:
+    """A progress bar on stderr for one refinement, as the session's ``progress`` callback: its stage, the
+    search's simulated ``unit`` of ``budget``, and the best grasp so far; gone once the block ends. None (no
+    callback) where ``disable`` or stderr is no terminal."""
+    if disable or not stderr_is_terminal():
+        yield None
+        return
     from tqdm import tqdm
 
-    disable = disable or not stderr_is_terminal()
-
-    bar_format = f"{{desc}}: {{n_fmt}}/{{total_fmt}} {unit} [{{elapsed}}<{{remaining}}]{{postfix}}"
-    with tqdm(total=budget, desc="search", bar_format=bar_format, leave=False, file=sys.stderr, disable=disable) as bar:
+    searching = f"{{desc}}: {{n_fmt}}/{{total_fmt}} {unit} [{{elapsed}}<{{remaining}}]{{postfix}}"
+    searched = f"{{desc}} after {{n_fmt}}/{{total_fmt}} {unit} of search [{{elapsed}}]{{postfix}}"
+    with tqdm(total=budget, desc="search", bar_format=searching, leave=False, file=sys.stderr) as bar:
+        shown = ["search"]
 
         def show(stage: str, session: Any) -> None:
             if session.best is not None:
                 met = ", stop rule met" if session.solved else ""
                 bar.set_postfix_str(f"best {session.best.score:+.3f}{met}", refresh=False)
-            if stage != bar.desc:
-                bar.set_description_str(stage)  # drawn at once
             bar.update(min(session.trials_used, budget) - bar.n)  # drawn at most every 0.1 s
+            if stage != shown[-1]:  # the finish and the verification: drawn at once
+                shown.append(stage)
+                bar.bar_format = searched
+                bar.set_description_str(stage)
 
         yield show
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 from typing import Annotated
@@ -105,7 +104,7 @@ def plan(
     simulation = sim_config("auto", world, gripper=gripper, grip_force=grip_force)
     progress = None if as_json else (lambda stage: typer.echo(f"… {stage}", err=True))
     result = plan_capture(capture, config, simulation, transform, progress=progress)
-    payload = result.to_dict() | {"depth": str(depth), "refiner_settings": dataclasses.asdict(settings)}
+    payload = result.to_dict() | {"depth": str(depth)}
     folder = out or Path("runs") / "plan" / depth.stem
     payload["overlay"] = str(_write_overlay(result, capture, picture, simulation.gripper.pad_size[1], folder))
     (folder / "plan.json").write_text(json.dumps(payload, indent=2) + "\n")

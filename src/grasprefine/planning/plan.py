@@ -23,14 +23,14 @@ import os
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import trimesh
 
-from grasprefine.agents import make_refiner, run_refiner
+from grasprefine.agents import REFINERS, make_refiner, run_refiner
 from grasprefine.evaluation import label_simulator_image
 from grasprefine.geometry import world_to_pixel
 from grasprefine.labeling.capture import Capture, CaptureError
@@ -121,6 +121,12 @@ class PlanConfig:
             raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
         if self.top < 1:
             raise ValueError(f"top must be at least 1, got {self.top}")
+        if self.refiner not in REFINERS:
+            raise ValueError(f"refiner must be one of {', '.join(REFINERS)}, got {self.refiner!r}")
+        kind = REFINERS[self.refiner].config
+        if self.refiner_config is not None and not isinstance(self.refiner_config, kind):
+            given = type(self.refiner_config).__name__
+            raise ValueError(f"refiner {self.refiner!r} takes a {kind.__name__}, got {given}")
         for name in ("mass_kg", "friction"):
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0):
@@ -232,6 +238,9 @@ class Plan:
         seconds: wall time per stage.
         fallback: under ``network-first``, why the network could not judge the capture, which the reconstruction
             then did (None: the network did, or another method was asked for).
+        refinement: the refinement of the best candidate, where one ran: ``refiner``, ``settings`` (every setting
+            it ran with), ``trials_used`` (uncertainty samples of its search), ``centre_trials_used`` (of the
+            objective's finish), ``verified_success``; None where none ran.
     """
 
     method: str
@@ -242,6 +251,7 @@ class Plan:
     assumptions: tuple[str, ...] = tuple(ASSUMPTIONS.values())
     seconds: dict[str, float] = field(default_factory=dict)
     fallback: str | None = None
+    refinement: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready; the keys are documented in the README (``plan --json``)."""
@@ -254,6 +264,7 @@ class Plan:
             "assumptions": list(self.assumptions),
             "seconds": {k: round(v, 2) for k, v in self.seconds.items()},
             "fallback": self.fallback,
+            "refinement": self.refinement,
         }
 
 
@@ -454,12 +465,21 @@ def judge_on_reconstruction(
     seconds["robust"] = time.perf_counter() - began
     found.sort(key=lambda pair: _rank(pair[0]), reverse=True)
     best, best_source = found[0]
+    refinement = None
     if not best.success and config.budget > 0:
         inputs.say(f"refining {best_source} with {config.refiner} ({config.budget} samples at most)")
         began = time.perf_counter()
         session = RefinementSession(sim, best.rect, objective, seed=config.seed, budget=config.budget)
-        result = run_refiner(make_refiner(config.refiner, config.refiner_config), session, seed=config.seed)
+        refiner = make_refiner(config.refiner, config.refiner_config)
+        result = run_refiner(refiner, session, seed=config.seed)
         seconds["refine"] = time.perf_counter() - began
+        refinement = {
+            "refiner": config.refiner,
+            "settings": asdict(refiner.config),
+            "trials_used": result.trials_used,
+            "centre_trials_used": result.centre_trials_used,
+            "verified_success": result.verified_success,
+        }
         if result.verification is not None:
             found.insert(0, (result.verification, f"refined by {config.refiner} from {best_source}"))
             found.sort(key=lambda pair: _rank(pair[0]), reverse=True)
@@ -481,7 +501,9 @@ def judge_on_reconstruction(
         "mesh": str(solid.path),
     }
     world = inputs.sim_config.world
-    return Plan(config.method, world, tuple(grasps), len(proposals), figures, assumptions(config), seconds)
+    return Plan(
+        config.method, world, tuple(grasps), len(proposals), figures, assumptions(config), seconds, None, refinement
+    )
 
 
 def plan_with_reconstruction(inputs: PlanInputs) -> Plan:

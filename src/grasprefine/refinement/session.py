@@ -59,10 +59,10 @@ class RefinementSession:
         workers: threads for the trials of one batch (None: one per core).
         cache: the objective's cache (``objective.new_cache()`` when None; share one between sessions of one
             object and objective to reuse results).
-        progress: called as ``progress(stage, session)`` after each charge to the budget (stage ``"search"``)
-            and by :func:`~grasprefine.agents.run_refiner` before the objective's finish (``"finish"``; under
-            ``robust`` the centre phase) and the verification (``"verification"``): what a progress bar needs.
-            None: nothing is called.
+        progress: called as ``progress(stage, session)`` after each evaluation batch and each look, those the
+            cache answered too (stage ``"search"``), and by :func:`~grasprefine.agents.run_refiner` before the
+            objective's finish (``"finish"``; under ``robust`` the centre phase) and the verification
+            (``"verification"``): what a progress bar needs. None: nothing is called.
 
     It keeps what the search spent as it goes: ``trials_used``, ``evaluations``, ``cache_hits``, ``best``,
     ``history`` (every evaluation) and ``look_spans`` (each :meth:`screen`: its trials before and after, and
