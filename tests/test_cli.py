@@ -323,6 +323,28 @@ def test_every_command_reports_a_missing_file_or_folder_in_one_line(tmp_path, co
     assert "Traceback" not in result.output
 
 
+@pytest.mark.parametrize(
+    ("args", "named"),
+    [
+        (["refine", "urdfs:22", "--rect", "1", "2", "3", "4", "--nosuch"], "No such option: --nosuch"),
+        (["refine", "urdfs:22"], "Missing option '--rect'"),
+        (["refine", "urdfs:22", "--rect", "1", "2", "3", "4", "--budget", "abc"], "Invalid value for '--budget'"),
+        (["refine", "urdfs:22", "--rect", "1", "2", "3", "4", "extra"], "unexpected extra argument(s) (extra)"),
+        (["nosuch"], "No such command 'nosuch'"),
+    ],
+)
+def test_a_usage_error_is_one_line_like_any_bad_input(args, named):
+    result = runner.invoke(app, args)
+    assert result.exit_code == 2 and result.stdout == "", result.output
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and named in lines[0], result.stderr
+
+
+def test_a_group_without_a_command_shows_its_help():
+    result = runner.invoke(app, ["dataset"])
+    assert result.exit_code == 2 and "fetch" in result.output and "grasps" in result.output
+
+
 def test_every_command_has_json_output():
     for name in ("render", "grasp", "label", "evaluate", "refine", "run", "report", "robustness", "transfer"):
         assert "--json" in runner.invoke(app, [name, "--help"]).output, name

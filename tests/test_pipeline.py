@@ -381,15 +381,24 @@ def test_the_start_is_the_first_failure_of_the_drawn_order_where_candidates_were
 
 def test_progress_line_gives_the_robust_success_under_the_robust_objective():
     from grasprefine.pipeline.run import summary_line
-    from grasprefine.store import CandidateRow, ObjectRecord
+    from grasprefine.store import CandidateRow, ObjectRecord, TrialRow
 
     def candidate(p: float | None) -> CandidateRow:
         samples = None if p is None else 20
         return CandidateRow("a", 0, 1, 1, 0, 10, {}, True, 0.9, samples, None if p is None else 18, p, 0.8)
 
-    robust = ObjectRecord("a", 0, ObjectClass.GRASPABLE, candidates=[candidate(0.9), candidate(0.55)])
-    paper = ObjectRecord("a", 0, ObjectClass.GRASPABLE, candidates=[candidate(None)])
-    assert summary_line(robust) == "a: graspable, 2/2 candidates succeed in all N trials, best robust success p = 0.90"
+    def trials(candidates: int, per_candidate: int) -> list[TrialRow]:
+        return [
+            TrialRow("a", c, t, True, "lifted_stable", 0.0, 0.9, 0.1, None)
+            for c in range(candidates)
+            for t in range(per_candidate)
+        ]
+
+    robust = ObjectRecord(
+        "a", 0, ObjectClass.GRASPABLE, candidates=[candidate(0.9), candidate(0.55)], trials=trials(2, 3)
+    )
+    paper = ObjectRecord("a", 0, ObjectClass.GRASPABLE, candidates=[candidate(None)], trials=trials(1, 5))
+    assert summary_line(robust) == "a: graspable, 2/2 candidates succeed in all 3 trials, best robust success p = 0.90"
     assert summary_line(paper) == "a: graspable, 1/1 candidates succeed"
 
 

@@ -22,11 +22,13 @@ neither them nor the libraries they import (MuJoCo, PyTorch, the pipeline).
 
 from __future__ import annotations
 
+import sys
 from collections.abc import MutableMapping
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 import typer.main
+from typer._click import exceptions as click_errors  # the click that typer runs on (it ships its own)
 from typer.core import TyperCommand, TyperGroup
 
 
@@ -46,6 +48,25 @@ class _CommandsOnDemand(TyperGroup):
     @commands.setter
     def commands(self, commands: MutableMapping[str, TyperCommand | TyperGroup]) -> None:
         self._commands = commands
+
+    def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:
+        """Run the command line; standalone, a usage error (an unknown or missing option, a value of the wrong
+        type, an extra argument) ends it like every bad input: one line ``error: …`` on stderr, exit status 2."""
+        if not standalone_mode:
+            return super().main(*args, standalone_mode=False, **kwargs)
+        try:
+            code = super().main(*args, standalone_mode=False, **kwargs)
+        except typer.Abort:
+            typer.echo("Aborted!", err=True)
+            sys.exit(1)
+        except click_errors.NoArgsIsHelpError as error:  # a group or command given nothing: its help
+            error.show()
+            sys.exit(error.exit_code)
+        except click_errors.ClickException as error:
+            where = f" (see {error.ctx.command_path} --help)" if getattr(error, "ctx", None) else ""
+            typer.echo(f"error: {error.format_message()}{where}", err=True)
+            sys.exit(error.exit_code)
+        sys.exit(code if isinstance(code, int) else 0)
 
 
 app = typer.Typer(

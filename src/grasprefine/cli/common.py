@@ -108,7 +108,7 @@ RefinerSettingOpt = Annotated[
         "--refiner-setting",
         metavar="KEY=VALUE",
         help="One setting of the refiner, as its table in a run's TOML file writes it (e.g. centre=true for the "
-        "learned refiner, early_stop=false, offset=[10, 10, 30, 10]); repeat for more.",
+        "learned refiner, early_stop=false, 'offset=[10, 10, 30, 10]' quoted for the shell); repeat for more.",
     ),
 ]
 
@@ -194,7 +194,8 @@ def refinement_progress(budget: int, unit: str, disable: bool) -> Iterator[Calla
         return
     from tqdm import tqdm
 
-    searching = f"{{desc}}: {{n_fmt}}/{{total_fmt}} {unit} [{{elapsed}}<{{remaining}}]{{postfix}}"
+    # Elapsed time only: a forecast against the whole budget misleads, since most searches stop well before it.
+    searching = f"{{desc}}: {{n_fmt}}/{{total_fmt}} {unit} [{{elapsed}}]{{postfix}}"
     searched = f"{{desc}} after {{n_fmt}}/{{total_fmt}} {unit} of search [{{elapsed}}]{{postfix}}"
     with tqdm(total=budget, desc="search", bar_format=searching, leave=False, file=sys.stderr) as bar:
         shown = ["search"]

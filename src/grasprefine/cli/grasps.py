@@ -144,7 +144,7 @@ def grasp(
 
     def lines() -> list[str]:
         text = [
-            f"{obj} ({simulation.world} world) rect {grasp_rect.as_tuple()}: opening "
+            f"{obj} ({simulation.world} world) rect {tuple(round(v, 2) for v in grasp_rect.as_tuple())}: opening "
             f"{result.world.opening * 1000:.1f} mm" + (" (clipped)" if result.world.clipped else "")
         ]
         for index, trial in enumerate(result.trials):
@@ -154,14 +154,16 @@ def grasp(
                 + (f"  sim error: {trial.sim_error}" if trial.sim_error else "")
             )
         text.append(
-            f"  {'success' if result.success else 'failure'}, mean score {result.score:+.4f}"
-            + (f"; video: {video}" if video else "")
+            f"  {len(result.trials)} trials: {'success' if result.success else 'failure'} (all must hold), "
+            f"mean score {result.score:+.4f}" + (f"; video: {video}" if video else "")
         )
         if estimate is not None:
             low, high = estimate.ci
+            verdict = "a robust success" if estimate.success else "not a robust success"
             text.append(
                 f"  robust: {estimate.successes}/{estimate.samples} samples, p {estimate.p:.2f} "
-                f"(95 % CI {low:.2f}–{high:.2f}), mean score {estimate.mean_score:+.4f}"
+                f"(95 % CI {low:.2f}–{high:.2f}), mean score {estimate.mean_score:+.4f}: {verdict} "
+                f"(p ≥ {estimate.config.target_p:g})"
             )
         return text
 
@@ -294,7 +296,8 @@ def evaluate(
         payload["overlay"] = str(folder / "overlay.png")
 
     def lines() -> list[str]:
-        judged = f"{obj} ({simulation.world} world, {objective} objective): {evaluation.object_class}"
+        engine = "" if simulation.engine == "mujoco" else f", {simulation.engine} engine"
+        judged = f"{obj} ({simulation.world} world, {objective} objective{engine}): {evaluation.object_class}"
         text = [judged + (f" ({evaluation.reason})" if evaluation.reason else "")]
         judgements = evaluation.judgements or (None,) * len(evaluation.candidates)
         for index, (candidate, result, estimate) in enumerate(
@@ -395,7 +398,7 @@ def refine(
             f"{obj} ({simulation.world} world, {objective} objective): {refiner}"
             f"{' (' + ', '.join(refiner_setting) + ')' if refiner_setting else ''} from "
             f"{tuple(round(v, 2) for v in start.as_tuple())} "
-            f"(score {result.start_result.score:+.3f})",
+            f"({judged_by.describe(result.start_result)}, score {result.start_result.score:+.3f})",
             f"  best {tuple(round(v, 2) for v in result.best.as_tuple())}: score {result.best_result.score:+.3f}, "
             f"verified {'success' if result.verified_success else 'failure'} {verified}",
             f"  {result.trials_used} {judged_by.budget_unit} used, first success "

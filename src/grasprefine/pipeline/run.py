@@ -51,7 +51,8 @@ def summary_line(record: ObjectRecord) -> str:
         line += f", {sum(c.success for c in record.candidates)}/{len(record.candidates)} candidates succeed"
         robust = [c.robust_p for c in record.candidates if c.robust_p is not None]
         if robust:  # the robust objective classifies by robust success, not by the N trials
-            line += f" in all N trials, best robust success p = {max(robust):.2f}"
+            trials = len(record.trials) // len(record.candidates)  # every candidate had the run's N trials
+            line += f" in all {trials} trials, best robust success p = {max(robust):.2f}"
             if len(robust) < len(record.candidates):  # judged only as far as the run needs (RunConfig.judging)
                 line += f" ({len(robust)} of {len(record.candidates)} estimated, as many as the run needs)"
     for r in record.refinements:
