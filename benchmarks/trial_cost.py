@@ -14,10 +14,12 @@ candidates those of the realistic world):
 - ``hold 0.25 s``: half the hold after the lift;
 - ``all three``: the three together.
 
-Reported per variant: seconds per sample (the variants of one object run back to back on the same threads),
-the ratio to the realistic trial, how many sample outcomes differ from the realistic trial's (success or not,
-the same perturbations), and how many grasps change verdict (robust success: p̂ ≥ 0.9 over the samples).
-Where the realistic trial lost the object, the phase it lost it in is counted (``lost_in``).
+The variants of one object run back to back on the same threads, each first in turn from object to object.
+Reported per variant: seconds per sample over all its trials and the ratio of its total to the realistic
+trial's (what a run's CPU scales with), the sample outcomes that differ from the realistic trial's (the same
+perturbations: failing now where it held, holding now where it failed), the grasps whose verdict changes
+(robust success: p̂ ≥ 0.9 over the samples), and the phase each failed trial lost the object in
+(``lost_in``; none: held but failed, e.g. turned).
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import time
 
 from grasprefine.evaluation import label_simulator_image
 from grasprefine.objectives.robust import RobustConfig
-from grasprefine.sim import SimConfig, make_engine
+from grasprefine.sim import Engine, SimConfig, make_engine
 from grasprefine.sim.carry import ShakeConfig, TransportConfig
 from grasprefine.sim.config import TrialConfig
 from grasprefine.sim.trial import Perturbation
@@ -68,65 +70,63 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2, help="simulator threads")
     args = parser.parse_args()
     model, target = RobustConfig().uncertainty, RobustConfig().target_p
-    configs = [variant_config(i, *fields) for i, fields in enumerate(VARIANTS.values())]
+    names = list(VARIANTS)
+    configs = dict(zip(names, (variant_config(i, *fields) for i, fields in enumerate(VARIANTS.values())), strict=True))
     perturbations = [Perturbation.draw_robust(model, 0, i) for i in range(args.samples)]
-    seconds: dict[str, list[float]] = collections.defaultdict(list)  # per object, seconds per sample
-    outcomes: dict[str, list[list[bool]]] = collections.defaultdict(list)  # per grasp, one per sample
-    lost_in: collections.Counter[str] = collections.Counter()
+    seconds: dict[str, float] = collections.defaultdict(float)  # summed over objects
+    results: dict[str, list] = collections.defaultdict(list)  # every trial, grasp-major, sample-minor
     started = time.perf_counter()
     for number in range(args.objects):
         spec = f"urdfs:{number}"
-        engines = [make_engine(spec, config) for config in configs]
-        if engines[0].exceeds_gripper:
-            continue
-        candidates = label_simulator_image(engines[0], seed=0).candidates
-        worlds = [engines[0].to_world(c.rect) for c in candidates]
+        reference = make_engine(spec, configs[names[0]])
+        worlds = [] if reference.exceeds_gripper else [reference.to_world(c.rect) for c in labelled(reference)]
+        reference.close()
         if not worlds:
             continue
-        for name, engine in zip(VARIANTS, engines, strict=True):
-            trials = [(world, p) for world in worlds for p in perturbations]
+        trials = [(world, p) for world in worlds for p in perturbations]
+        order = names[number % len(names) :] + names[: number % len(names)]  # each variant first in turn
+        for name in order:
+            engine = make_engine(spec, configs[name])
             began = time.perf_counter()
-            results = engine.execute_batch(trials, args.workers)
-            seconds[name].append((time.perf_counter() - began) / len(trials))
-            outcomes[name] += [
-                [r.success for r in results[i : i + args.samples]] for i in range(0, len(results), args.samples)
-            ]
-            if name == next(iter(VARIANTS)):
-                lost_in.update(str(r.lost_in) for r in results if not r.success)
-        for engine in engines:
+            results[name] += engine.execute_batch(trials, args.workers)
+            seconds[name] += time.perf_counter() - began
             engine.close()
         print(f"{spec}: {len(worlds)} grasp{'s' * (len(worlds) != 1)}", flush=True)
-    reference = next(iter(VARIANTS))
-    base = outcomes[reference]
+    base = results[names[0]]
     if not base:
         raise SystemExit("no grasps: no object had a candidate")
-    grasps, samples = len(base), sum(len(g) for g in base)
+    grasps = len(base) // args.samples
+    print(f"\n{grasps} grasps, {args.samples} samples each ({len(base)} trials per variant), ", end="")
+    print(f"{time.perf_counter() - started:.0f} s in all\n")
     print(
-        f"\n{grasps} grasps of {len(seconds[reference])} objects, {args.samples} samples each ({samples} per variant)"
+        "| trial | seconds per sample (all trials) | against the realistic trial (ratio of the totals) | sample "
+        "outcomes that differ: failing now / holding now | grasps whose verdict differs (p̂ ≥ 0.9) | mean abs. Δp̂ | "
+        "failures lost in (lift, hold, transport, shake; held but failed) |"
     )
-    print(
-        f"{time.perf_counter() - started:.0f} s in all; the realistic trial's failures lost the object in: "
-        f"{dict(lost_in)}\n"
-    )
-    print(
-        "| trial | seconds per sample (median over objects) | against the realistic trial | sample outcomes that "
-        "differ | grasps whose verdict differs (p̂ ≥ 0.9) | mean abs. Δp̂ |"
-    )
-    print("|---|---|---|---|---|---|")
-    for name in VARIANTS:
-        differ = sum(
-            a != b for grasp, other in zip(base, outcomes[name], strict=True) for a, b in zip(grasp, other, strict=True)
-        )
-        p = [sum(g) / len(g) for g in outcomes[name]]
-        p0 = [sum(g) / len(g) for g in base]
+    print("|---|---|---|---|---|---|---|")
+    p0 = per_grasp_p(base, args.samples)
+    for name in names:
+        now_failing = sum(a.success and not b.success for a, b in zip(base, results[name], strict=True))
+        now_holding = sum(b.success and not a.success for a, b in zip(base, results[name], strict=True))
+        p = per_grasp_p(results[name], args.samples)
         verdicts = sum((a >= target) != (b >= target) for a, b in zip(p0, p, strict=True))
         delta = statistics.fmean(abs(a - b) for a, b in zip(p0, p, strict=True))
-        mid = statistics.median(seconds[name])
-        ratios = [s / r for s, r in zip(seconds[name], seconds[reference], strict=True)]
+        lost = collections.Counter(str(r.lost_in) for r in results[name] if not r.success)
+        phases = ", ".join(str(lost[phase]) for phase in ("lift", "hold", "transport", "shake", "None"))
         print(
-            f"| {name} | {mid:.4f} | {statistics.median(ratios):.2f} | {differ}/{samples} | {verdicts}/{grasps} | "
-            f"{delta:.3f} |"
+            f"| {name} | {seconds[name] / len(base):.4f} | {seconds[name] / seconds[names[0]]:.2f} | "
+            f"{now_failing} / {now_holding} of {len(base)} | {verdicts}/{grasps} | {delta:.3f} | {phases} |"
         )
+
+
+def labelled(engine: Engine) -> list:
+    """The labeller's candidates on the engine's sensed image (seed 0)."""
+    return label_simulator_image(engine, seed=0).candidates
+
+
+def per_grasp_p(results: list, samples: int) -> list[float]:
+    """The success rate of each grasp's ``samples`` consecutive trials."""
+    return [sum(r.success for r in results[i : i + samples]) / samples for i in range(0, len(results), samples)]
 
 
 if __name__ == "__main__":

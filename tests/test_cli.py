@@ -189,13 +189,15 @@ def test_run_and_refine_without_a_budget_or_refiners_get_their_objectives(tmp_pa
     model.parent.mkdir()
     model.write_bytes(b"")
     for path in (str(model), f'"{model}"'):  # a bare path is text, a quoted one a TOML string
+        configs.clear()
         runner.invoke(app, [*refine, *_settings("centre=true", "offset=[10, 10, 30, 10]", f"model_path={path}")])
-        assert configs[-1] == LearnedConfig(centre=True, offset=(10.0, 10.0, 30.0, 10.0), model_path=str(model))
+        assert configs == [LearnedConfig(centre=True, offset=(10.0, 10.0, 30.0, 10.0), model_path=str(model))]
     nested = _settings("cem={samples = 24}", "cem.smoothing=0.5", "screen.look_share=0.5")
+    configs.clear()
     runner.invoke(app, [*refine, "--refiner", "cem-screen", *nested])
-    assert configs[-1] == CEMThenScreenConfig(
-        cem=CEMConfig(samples=24, smoothing=0.5), screen=ScreenConfig(look_share=0.5)
-    )
+    assert configs == [
+        CEMThenScreenConfig(cem=CEMConfig(samples=24, smoothing=0.5), screen=ScreenConfig(look_share=0.5))
+    ]
 
 
 def _settings(*pairs: str) -> list[str]:
@@ -340,9 +342,14 @@ def test_a_usage_error_is_one_line_like_any_bad_input(args, named):
     assert len(lines) == 1 and lines[0].startswith("error: ") and named in lines[0], result.stderr
 
 
-def test_a_group_without_a_command_shows_its_help():
-    result = runner.invoke(app, ["dataset"])
-    assert result.exit_code == 2 and "fetch" in result.output and "grasps" in result.output
+def test_the_app_or_a_group_without_a_command_shows_its_help_and_help_exits_0():
+    for args in ([], ["dataset"]):
+        result = runner.invoke(app, args)
+        assert result.exit_code == 2 and result.stderr == "", result.output
+        assert "Usage: " in result.stdout and "Commands" in result.stdout and "error" not in result.stdout
+    for args in (["--help"], ["refine", "--help"], ["--version"]):
+        result = runner.invoke(app, args)
+        assert result.exit_code == 0 and result.stderr == "" and result.stdout, args
 
 
 def test_every_command_has_json_output():

@@ -13,9 +13,17 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from grasprefine.agents import REFINERS, CEMConfig, DQNConfig, make_refiner, parse_refiner_budget, run_refiner
+from grasprefine.agents import (
+    REFINERS,
+    CEMConfig,
+    DQNConfig,
+    LearnedConfig,
+    make_refiner,
+    parse_refiner_budget,
+    run_refiner,
+)
 from grasprefine.agents.base import EpisodeLog
-from grasprefine.agents.baselines import CEMRefiner, HillClimbRefiner
+from grasprefine.agents.baselines import CEMRefiner, HillClimbConfig, HillClimbRefiner, RandomWalkConfig
 from grasprefine.agents.cem_screen import CEMThenScreenConfig, CEMThenScreenRefiner
 from grasprefine.agents.learned import ObjectiveMismatchWarning
 from grasprefine.agents.screen import ScreenConfig, ScreenRefiner
@@ -340,6 +348,33 @@ def test_refine_cli_prints_json_draws_the_figure_and_keeps_the_result(tmp_path):
     assert payload["refiner_settings"] == json.loads(json.dumps(dataclasses.asdict(CEMConfig())))  # every setting
     assert (tmp_path / "refinement.png").stat().st_size > 10_000
     assert json.loads((tmp_path / "refinement.json").read_text()) == payload  # kept to compare refinements later
+
+
+@pytest.mark.parametrize(
+    ("config", "field", "value"),
+    [
+        (CEMConfig, "samples", 0),
+        (CEMConfig, "iterations", 0),
+        (CEMConfig, "elite_fraction", 2.0),
+        (CEMConfig, "smoothing", 0.0),
+        (CEMConfig, "min_std", (1.0, 1.0, 0.0, 1.0)),
+        (CEMConfig, "initial_std", (math.inf, 8.0, 15.0, 8.0)),
+        (LearnedConfig, "elite_fraction", math.nan),
+        (LearnedConfig, "kernel", (3.0, 3.0, -8.0, 6.0)),
+        (LearnedConfig, "offset", (20.0, math.nan, 45.0, 20.0)),
+        (LearnedConfig, "min_separation", -1.0),
+        (DQNConfig, "learning_rate", -1.0),
+        (DQNConfig, "gamma", 2.0),
+        (DQNConfig, "epsilon_decay", 0.0),
+        (DQNConfig, "epsilon_min", 1.5),
+        (DQNConfig, "buffer_size", 0),
+        (RandomWalkConfig, "episode_steps", 0),
+        (HillClimbConfig, "restart_radius", (12, -1, 12, 6)),
+    ],
+)
+def test_a_refiner_config_refuses_a_value_its_search_cannot_use(config, field, value):
+    with pytest.raises(ValueError, match=field):
+        config(**{field: value})
 
 
 def test_unknown_refiner_and_a_wrong_config_are_refused():

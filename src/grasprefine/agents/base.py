@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Protocol
 
@@ -184,8 +185,8 @@ def require_positive(config: Any, *names: str) -> None:
     """Raise a ValueError naming the first of ``config``'s fields ``names`` (tuples of lengths or scales) with a
     value that is not above 0."""
     for name in names:
-        if not all(value > 0 for value in getattr(config, name)):
-            raise ValueError(f"{name} must be above 0 in every coordinate, got {getattr(config, name)}")
+        if not all(math.isfinite(value) and value > 0 for value in getattr(config, name)):
+            raise ValueError(f"{name} must be finite and above 0 in every coordinate, got {getattr(config, name)}")
 
 
 def run_refiner(refiner: Refiner, session: RefinementSession, seed: int = 0, verify: bool = True) -> RefinementResult:

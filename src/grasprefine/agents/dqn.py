@@ -29,6 +29,7 @@ Two points the paper leaves open, as settings:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -85,6 +86,14 @@ class DQNConfig:
         if self.epsilon_schedule not in ("step", "episode"):
             raise ValueError(f"epsilon_schedule must be 'step' or 'episode', got {self.epsilon_schedule!r}")
         require_counts(self, "episodes", "max_steps", "batch_size", "target_sync_episodes", "torch_threads")
+        require_counts(self, "buffer_size")
+        if not (0 < self.learning_rate < math.inf and 0 <= self.gamma <= 1):
+            raise ValueError(f"need 0 < learning_rate and 0 <= gamma <= 1, got {self.learning_rate}, {self.gamma}")
+        if not 0 <= self.epsilon_min <= self.epsilon_start <= 1 or not 0 < self.epsilon_decay <= 1:
+            raise ValueError(
+                "need 0 <= epsilon_min <= epsilon_start <= 1 and 0 < epsilon_decay <= 1, got "
+                f"{self.epsilon_min}, {self.epsilon_start}, {self.epsilon_decay}"
+            )
 
 
 class DQNRefiner(ConfiguredRefiner[DQNConfig]):

@@ -18,6 +18,7 @@ from ``s_init``, the grasps simulated so far free from the session's cache).
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -107,9 +108,9 @@ class LearnedConfig:
         require_counts(self, "proposals", "per_iteration", "torch_threads")
         require_fractions(self, "elite_fraction", "smoothing")
         require_positive(self, "initial_std", "min_std", "kernel")
-        if any(half < 0 for half in self.offset) or self.min_separation < 0:
+        if not all(0 <= value < math.inf for value in (*self.offset, self.min_separation)):
             raise ValueError(
-                f"offset and min_separation must not be negative, got {self.offset}, {self.min_separation}"
+                f"offset and min_separation must be finite and not negative, got {self.offset}, {self.min_separation}"
             )
         if self.fallback_after is not None and self.fallback_after < 1:
             raise ValueError(

@@ -28,7 +28,6 @@ from typing import Annotated, Any
 
 import typer
 import typer.main
-from typer._click import exceptions as click_errors  # the click that typer runs on (it ships its own)
 from typer.core import TyperCommand, TyperGroup
 
 
@@ -59,12 +58,11 @@ class _CommandsOnDemand(TyperGroup):
         except typer.Abort:
             typer.echo("Aborted!", err=True)
             sys.exit(1)
-        except click_errors.NoArgsIsHelpError as error:  # a group or command given nothing: its help
-            error.show()
-            sys.exit(error.exit_code)
-        except click_errors.ClickException as error:
-            where = f" (see {error.ctx.command_path} --help)" if getattr(error, "ctx", None) else ""
-            typer.echo(f"error: {error.format_message()}{where}", err=True)
+        except typer.TyperException as error:  # typer's usage errors (its click's, since typer 0.26)
+            message = error.format_message()
+            if message:  # empty for a group given no command: typer has printed its help
+                where = f" (see {error.ctx.command_path} --help)" if getattr(error, "ctx", None) else ""
+                typer.echo(f"error: {message}{where}", err=True)
             sys.exit(error.exit_code)
         sys.exit(code if isinstance(code, int) else 0)
 
