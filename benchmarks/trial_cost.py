@@ -1,18 +1,21 @@
 """What a cheaper realistic trial would save, and how many outcomes it would change.
 
     python benchmarks/trial_cost.py --objects 12 --samples 20 --workers 2
+    python benchmarks/trial_cost.py --first 12 --objects 48 --variants short-tugs   # a larger sample of one
 
-Every labeller candidate of the first ``--objects`` urdfs objects in the ``realistic`` world meets the robust
+Every labeller candidate of ``--objects`` urdfs objects from ``--first`` on in the ``realistic`` world meets the robust
 objective's first ``--samples`` uncertainty samples under the realistic world as it is and under variants of
 its trial that shorten it (each a world registered for this process only, the settled object and the
 candidates those of the realistic world):
 
-- ``transport, no cruise``: the carry after the hold only as long as it takes to reach the cruise speed and
+- ``no-cruise``: the carry after the hold only as long as it takes to reach the cruise speed and
   stop again (speed² / acceleration ≈ 0.052 m instead of 0.3 m): the same accelerations, so the same loads on
   the grip, without the second at constant speed;
-- ``tugs 0.2 s``: the shake's five tugs pull 0.2 s each instead of 0.5 s (the same forces);
-- ``hold 0.25 s``: half the hold after the lift;
-- ``all three``: the three together.
+- ``short-tugs``: the shake's five tugs pull 0.2 s each instead of 0.5 s (the same forces);
+- ``short-hold``: half the hold after the lift;
+- ``all``: the three together.
+
+``--variants`` picks some of them (default: all four), always beside the realistic trial.
 
 The variants of one object run back to back on the same threads, each first in turn from object to object.
 Reported per variant: seconds per sample over all its trials and the ratio of its total to the realistic
@@ -43,14 +46,14 @@ NO_CRUISE = TransportConfig().speed ** 2 / TransportConfig().acceleration
 """The carry's length that reaches the cruise speed and stops again at once, metres."""
 SHORT_CARRY = {"transport": TransportConfig(distance=NO_CRUISE)}
 SHORT_TUGS = {"shake": ShakeConfig(tug_time=0.2)}
-VARIANTS: dict[str, tuple[dict, dict]] = {
-    "realistic (0.3 m transport, tugs 0.5 s, hold 0.5 s)": ({}, {}),
-    "transport, no cruise": (SHORT_CARRY, {}),
-    "tugs 0.2 s": (SHORT_TUGS, {}),
-    "hold 0.25 s": ({}, {"hold_time": 0.25}),
-    "all three": (SHORT_CARRY | SHORT_TUGS, {"hold_time": 0.25}),
+VARIANTS: dict[str, tuple[str, dict, dict]] = {
+    "realistic": ("realistic (0.3 m transport, tugs 0.5 s, hold 0.5 s)", {}, {}),
+    "no-cruise": ("transport, no cruise", SHORT_CARRY, {}),
+    "short-tugs": ("tugs 0.2 s", SHORT_TUGS, {}),
+    "short-hold": ("hold 0.25 s", {}, {"hold_time": 0.25}),
+    "all": ("all three", SHORT_CARRY | SHORT_TUGS, {"hold_time": 0.25}),
 }
-"""Variant name → (World fields, TrialConfig fields) replaced in the realistic world."""
+"""Variant key → (what it is, World fields, TrialConfig fields replaced in the realistic world)."""
 
 
 def variant_config(number: int, world_fields: dict, trial_fields: dict) -> SimConfig:
@@ -65,18 +68,22 @@ def variant_config(number: int, world_fields: dict, trial_fields: dict) -> SimCo
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--objects", type=int, default=12, help="urdfs 0 … N-1")
+    parser.add_argument("--objects", type=int, default=12, help="urdfs objects, from --first on")
+    parser.add_argument("--first", type=int, default=0, help="the first urdfs object")
+    parser.add_argument(
+        "--variants", nargs="+", choices=list(VARIANTS)[1:], default=list(VARIANTS)[1:], help="beside the realistic"
+    )
     parser.add_argument("--samples", type=int, default=20, help="uncertainty samples per grasp")
     parser.add_argument("--workers", type=int, default=2, help="simulator threads")
     args = parser.parse_args()
     model, target = RobustConfig().uncertainty, RobustConfig().target_p
-    names = list(VARIANTS)
-    configs = dict(zip(names, (variant_config(i, *fields) for i, fields in enumerate(VARIANTS.values())), strict=True))
+    names = ["realistic", *args.variants]
+    configs = {name: variant_config(i, *VARIANTS[name][1:]) for i, name in enumerate(names)}
     perturbations = [Perturbation.draw_robust(model, 0, i) for i in range(args.samples)]
     seconds: dict[str, float] = collections.defaultdict(float)  # summed over objects
     results: dict[str, list] = collections.defaultdict(list)  # every trial, grasp-major, sample-minor
     started = time.perf_counter()
-    for number in range(args.objects):
+    for number in range(args.first, args.first + args.objects):
         spec = f"urdfs:{number}"
         reference = make_engine(spec, configs[names[0]])
         worlds = [] if reference.exceeds_gripper else [reference.to_world(c.rect) for c in labelled(reference)]
@@ -114,7 +121,7 @@ def main() -> None:
         lost = collections.Counter(str(r.lost_in) for r in results[name] if not r.success)
         phases = ", ".join(str(lost[phase]) for phase in ("lift", "hold", "transport", "shake", "None"))
         print(
-            f"| {name} | {seconds[name] / len(base):.4f} | {seconds[name] / seconds[names[0]]:.2f} | "
+            f"| {VARIANTS[name][0]} | {seconds[name] / len(base):.4f} | {seconds[name] / seconds[names[0]]:.2f} | "
             f"{now_failing} / {now_holding} of {len(base)} | {verdicts}/{grasps} | {delta:.3f} | {phases} |"
         )
 
