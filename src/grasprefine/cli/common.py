@@ -198,15 +198,13 @@ def refinement_progress(budget: int, unit: str, disable: bool) -> Iterator[Calla
     searching = f"{{desc}}: {{n_fmt}}/{{total_fmt}} {unit} [{{elapsed}}]{{postfix}}"
     searched = f"{{desc}} after {{n_fmt}}/{{total_fmt}} {unit} of search [{{elapsed}}]{{postfix}}"
     with tqdm(total=budget, desc="search", bar_format=searching, leave=False, file=sys.stderr) as bar:
-        shown = ["search"]
 
         def show(stage: str, session: Any) -> None:
             if session.best is not None:
                 met = ", stop rule met" if session.solved else ""
                 bar.set_postfix_str(f"best {session.best.score:+.3f}{met}", refresh=False)
             bar.update(min(session.trials_used, budget) - bar.n)  # drawn at most every 0.1 s
-            if stage != shown[-1]:  # the finish and the verification: drawn at once
-                shown.append(stage)
+            if stage != bar.desc:  # the finish and the verification: drawn at once
                 bar.bar_format = searched
                 bar.set_description_str(stage)
 

@@ -502,7 +502,14 @@ def judge_on_reconstruction(
     }
     world = inputs.sim_config.world
     return Plan(
-        config.method, world, tuple(grasps), len(proposals), figures, assumptions(config), seconds, None, refinement
+        config.method,
+        world,
+        tuple(grasps),
+        len(proposals),
+        figures,
+        assumptions(config),
+        seconds,
+        refinement=refinement,
     )
 
 
