@@ -35,7 +35,7 @@ import time
 
 from grasprefine.evaluation import label_simulator_image
 from grasprefine.objectives.robust import RobustConfig
-from grasprefine.sim import Engine, SimConfig, make_engine
+from grasprefine.sim import SimConfig, make_engine
 from grasprefine.sim.carry import ShakeConfig, TransportConfig
 from grasprefine.sim.config import TrialConfig
 from grasprefine.sim.trial import Perturbation
@@ -85,20 +85,20 @@ def main() -> None:
     started = time.perf_counter()
     for number in range(args.first, args.first + args.objects):
         spec = f"urdfs:{number}"
-        reference = make_engine(spec, configs[names[0]])
-        worlds = [] if reference.exceeds_gripper else [reference.to_world(c.rect) for c in labelled(reference)]
-        reference.close()
-        if not worlds:
+        reference = make_engine(spec, configs[names[0]])  # labels the object, then runs the realistic trials
+        candidates = [] if reference.exceeds_gripper else label_simulator_image(reference, seed=0).candidates
+        if not candidates:
+            reference.close()
             continue
-        trials = [(world, p) for world in worlds for p in perturbations]
+        trials = [(reference.to_world(c.rect), p) for c in candidates for p in perturbations]
         order = names[number % len(names) :] + names[: number % len(names)]  # each variant first in turn
         for name in order:
-            engine = make_engine(spec, configs[name])
+            engine = reference if name == names[0] else make_engine(spec, configs[name])
             began = time.perf_counter()
             results[name] += engine.execute_batch(trials, args.workers)
             seconds[name] += time.perf_counter() - began
             engine.close()
-        print(f"{spec}: {len(worlds)} grasp{'s' * (len(worlds) != 1)}", flush=True)
+        print(f"{spec}: {len(candidates)} grasp{'s' * (len(candidates) != 1)}", flush=True)
     base = results[names[0]]
     if not base:
         raise SystemExit("no grasps: no object had a candidate")
@@ -124,11 +124,6 @@ def main() -> None:
             f"| {VARIANTS[name][0]} | {seconds[name] / len(base):.4f} | {seconds[name] / seconds[names[0]]:.2f} | "
             f"{now_failing} / {now_holding} of {len(base)} | {verdicts}/{grasps} | {delta:.3f} | {phases} |"
         )
-
-
-def labelled(engine: Engine) -> list:
-    """The labeller's candidates on the engine's sensed image (seed 0)."""
-    return label_simulator_image(engine, seed=0).candidates
 
 
 def per_grasp_p(results: list, samples: int) -> list[float]:
