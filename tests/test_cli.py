@@ -7,6 +7,7 @@ import json
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -222,6 +223,21 @@ def test_refine_shows_its_progress_on_a_terminal_and_only_the_result_on_stdout(m
     assert as_json.exit_code == 0 and as_json.stderr == "" and json.loads(as_json.stdout)["trials_used"] == 6
 
 
+def test_a_warning_logged_under_refine_s_progress_bar_is_written_above_it(monkeypatch, capsys):
+    """Pytest's log capture stands in for the handler-less root logger: only the bar's redirection puts the
+    record on stderr."""
+    import logging
+
+    import grasprefine.cli.common
+
+    monkeypatch.setattr(grasprefine.cli.common, "stderr_is_terminal", lambda: True)
+    with grasprefine.cli.common.refinement_progress(10, "trials", disable=False):
+        logging.getLogger("grasprefine.mujoco").warning("MuJoCo: a warning mid-search")
+    assert "MuJoCo: a warning mid-search\n" in capsys.readouterr().err
+    logging.getLogger("grasprefine.mujoco").warning("MuJoCo: after the bar")
+    assert "after the bar" not in capsys.readouterr().err  # the redirection ends with the bar
+
+
 @pytest.mark.parametrize(
     ("settings", "message"),
     [
@@ -365,6 +381,27 @@ def test_label_json_is_one_object():
     assert result.exit_code == 0, result.output
     payload = json.loads(result.output)
     assert payload["object"] == "box:0.04x0.04x0.04" and payload["candidates"] and payload["reason"] == ""
+
+
+def test_without_out_each_world_and_engine_gets_its_own_folder(tmp_path, monkeypatch):
+    """``--world paper`` must not overwrite the realistic world's overlay of the same object."""
+    monkeypatch.chdir(tmp_path)
+    cube = "box:0.04x0.04x0.04"
+    overlays = []
+    for world in ("realistic", "paper"):
+        result = runner.invoke(app, ["label", cube, "--world", world, "--json"])
+        assert result.exit_code == 0, result.output
+        overlays.append(json.loads(result.output)["overlay"])
+    assert overlays == [f"runs/label/{world}/box_0.04x0.04x0.04/overlay.png" for world in ("realistic", "paper")]
+    assert all((tmp_path / overlay).is_file() for overlay in overlays)
+    evaluated = runner.invoke(app, ["evaluate", cube, "--world", "paper", "--trials", "1", "--json"])
+    assert evaluated.exit_code == 0, evaluated.output
+    assert json.loads(evaluated.output)["overlay"] == "runs/evaluate/paper/box_0.04x0.04x0.04/overlay.png"
+    from grasprefine.cli.common import default_folder
+    from grasprefine.sim import SimConfig
+
+    in_pybullet = SimConfig(world="paper", engine="pybullet")
+    assert default_folder("evaluate", in_pybullet, "box") == Path("runs/evaluate/paper-pybullet/box")
 
 
 def test_label_of_a_capture_matches_the_rendered_object(tmp_path):

@@ -207,6 +207,24 @@ def test_plan_bad_input_is_one_line_and_status_2(box_capture, option, value, mes
     assert result.output.strip().splitlines()[-1] == f"error: {message.format(folder=folder)}"
 
 
+@pytest.mark.parametrize(
+    ("method", "options", "message"),
+    [
+        ("network", ["--budget", "50"], "--budget: --method network refines no grasp (these do: reconstruct, "),
+        ("network", ["--refiner", "learned"], "--refiner: --method network refines no grasp"),
+        ("network", ["--refiner-setting", "samples=8"], "--refiner-setting: --method network refines no grasp"),
+        ("reconstruct", ["--model", "m.pt"], "--model m.pt: --method reconstruct judges by no learned model"),
+    ],
+)
+def test_plan_refuses_an_option_its_method_would_leave_unused(method, options, message):
+    """Checked before the capture is read (the files here do not exist)."""
+    command = ["plan", "--depth", "d.png", "--camera", "c.json", "--method", method, *options]
+    result = CliRunner().invoke(app, command)
+    assert result.exit_code == 2
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: {message}"), lines
+
+
 def test_a_mass_and_friction_the_user_gives_are_the_objects_and_no_longer_assumed(tmp_path):
     from grasprefine.objects import load_object
     from grasprefine.planning.plan import PlanConfig, write_object

@@ -119,6 +119,7 @@ def test_concurrent_clients_beyond_capacity_are_told_busy_and_the_rest_answered(
         ("no intrinsics", 400, "camera: lacks the intrinsics fy, cx, cy (pixels)"),
         ("table", 400, "depth: no object stands above the table plane"),
         ("bad extrinsics", 400, "extrinsics: the camera-to-robot transform must be a 4×4 rigid"),
+        ("network budget", 400, "budget: method network refines no grasp (these do: reconstruct, network-first"),
         ("oversized", 413, "exceeds the limit of 1048576"),
     ],
 )
@@ -136,6 +137,8 @@ def test_bad_requests_get_one_line_and_a_4xx(service, box_request, body, status,
         body["camera"] = camera
     elif body == "bad extrinsics":
         body = box_request | {"extrinsics": [[2, 0, 0, 0], [0, 2, 0, 0], [0, 0, 2, 0], [0, 0, 0, 1]]}
+    elif body == "network budget":  # box_request sets a budget
+        body = box_request | {"method": "network"}
     elif body == "oversized":
         body = box_request | {"depth": "A" * (2 * 1024 * 1024)}
     answer = post(url, body)

@@ -291,7 +291,7 @@ def test_forced_instability_is_a_simulation_error_logged_and_leaves_no_mujoco_lo
         if len(steps) == 300:
             data.qvel[sim.ids.object_qvel] = 1e12
 
-    with caplog.at_level("WARNING", logger="grasprefine.mujoco"):
+    with caplog.at_level("DEBUG", logger="grasprefine.mujoco"):  # DEBUG: an earlier test may have warned of it
         trial = sim.execute(world, Perturbation(), observer=blow_up)
     assert trial.sim_error is not None and "mjWARN_BADQVEL" in trial.sim_error
     assert "unstable in the lift" in trial.sim_error  # the phase it happened in: step 300 of the trial, 0.6 s
@@ -305,6 +305,24 @@ def test_forced_instability_is_a_simulation_error_logged_and_leaves_no_mujoco_lo
     steps.clear()
     again = sim.execute(world, Perturbation(), observer=blow_up)
     assert again.sim_error is not None and "mjWARN_BADQVEL" in again.sim_error and not again.success
+
+
+def test_mujoco_warns_once_of_each_kind_and_logs_its_repeats_at_debug_level(monkeypatch, caplog):
+    from grasprefine import _mujoco
+
+    monkeypatch.setattr(_mujoco, "_warned", set())
+    qacc = "Nan, Inf or huge value in QACC at DOF {}. The simulation is unstable. Time = {}."
+    with caplog.at_level("DEBUG", logger="grasprefine.mujoco"):
+        _mujoco._log_warning(qacc.format(12, "1.2340"))
+        _mujoco._log_warning(qacc.format(3, "0.5000"))  # the same kind at another DOF and time
+        _mujoco._log_warning("Inertia matrix is too close to singular at DOF 7. Check model. Time = 0.0000.")
+    levels = [(r.levelname, r.getMessage().split(" at DOF")[0]) for r in caplog.records]
+    assert levels == [
+        ("WARNING", "MuJoCo: Nan, Inf or huge value in QACC"),
+        ("DEBUG", "MuJoCo: Nan, Inf or huge value in QACC"),
+        ("WARNING", "MuJoCo: Inertia matrix is too close to singular"),
+    ]
+    assert "sim_error" in caplog.records[0].getMessage() and "sim_error" not in caplog.records[1].getMessage()
 
 
 def test_an_instability_in_the_hold_is_named_even_when_the_object_was_lost_in_the_lift():

@@ -6,11 +6,14 @@ without a GPU); set ``MUJOCO_GL=osmesa`` before starting Python to use OSMesa in
 MuJoCo's default warning handler prints to the console and appends to ``MUJOCO_LOG.TXT`` in the current
 working directory. :func:`route_warnings` replaces it with Python logging (logger ``grasprefine.mujoco``), so
 nothing is written into the user's folder; the simulator calls it before building a scene. The simulation
-itself learns of an instability from ``mjData.warning`` (see :data:`INSTABILITY_WARNINGS`), not from the log.
+itself learns of an instability from ``mjData.warning`` (see :data:`INSTABILITY_WARNINGS`), not from the log,
+and records it in the trial (``sim_error``); so the log says once per process what a kind of warning means
+and logs its repeats at DEBUG level, where a run of thousands of trials would otherwise print hundreds.
 """
 
 import logging
 import os
+import re
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -33,8 +36,23 @@ contact or constraint buffer, and NaN, infinite or huge positions, velocities, a
 (after the last three MuJoCo resets the state)."""
 
 
+_warned: set[str] = set()
+"""The kinds of MuJoCo warning this process has logged at WARNING level (see :func:`_log_warning`)."""
+
+
 def _log_warning(message: str) -> None:
-    log.warning("MuJoCo: %s", message)
+    """Log a MuJoCo warning: the first of its kind in this process (its text with the numbers left out: the
+    DOF, the time) at WARNING level with what it means for a trial, its repeats at DEBUG."""
+    kind = re.sub(r"\d+(\.\d+)?", "#", message)
+    if kind in _warned:
+        log.debug("MuJoCo: %s", message)
+        return
+    _warned.add(kind)
+    log.warning(
+        "MuJoCo: %s (a trial that raises an instability warning fails, and its sim_error names the warning; "
+        "repeats of this one are logged at DEBUG level)",
+        message.strip(),
+    )
 
 
 def route_warnings() -> None:

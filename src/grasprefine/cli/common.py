@@ -11,11 +11,12 @@ import dataclasses
 import functools
 import inspect
 import json
+import logging
 import sys
 import tomllib
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Annotated, Any, NoReturn
+from typing import TYPE_CHECKING, Annotated, Any, NoReturn
 
 import typer
 
@@ -27,6 +28,9 @@ from grasprefine.robots import ROBOTS
 from grasprefine.sim.engines import ENGINES
 from grasprefine.sim.worlds import COMMAND_WORLD, WORLDS
 from grasprefine.types import GraspRefineError
+
+if TYPE_CHECKING:
+    from grasprefine.sim import SimConfig
 
 DEFAULTS = RunConfig()
 """The run configuration's defaults, quoted in the help texts."""
@@ -193,11 +197,13 @@ def refinement_progress(budget: int, unit: str, disable: bool) -> Iterator[Calla
         yield None
         return
     from tqdm import tqdm
+    from tqdm.contrib.logging import logging_redirect_tqdm
 
     # Elapsed time only: a forecast against the whole budget misleads, since most searches stop well before it.
     searching = f"{{desc}}: {{n_fmt}}/{{total_fmt}} {unit} [{{elapsed}}]{{postfix}}"
     searched = f"{{desc}} after {{n_fmt}}/{{total_fmt}} {unit} of search [{{elapsed}}]{{postfix}}"
-    with tqdm(total=budget, desc="search", bar_format=searching, leave=False, file=sys.stderr) as bar:
+    bar = tqdm(total=budget, desc="search", bar_format=searching, leave=False, file=sys.stderr)
+    with bar, logging_redirect_tqdm([logging.getLogger("grasprefine")]):  # warnings above the bar, not through it
 
         def show(stage: str, session: Any) -> None:
             if session.best is not None:
@@ -352,3 +358,10 @@ def simulated(*, robot: bool = False) -> Callable[[Callable[..., None]], Callabl
 def folder_name(spec: str) -> str:
     """A folder name for an object: a mesh file's stem, or the specification with ':' replaced."""
     return Path(spec).stem if Path(spec).expanduser().is_file() else spec.replace(":", "_")
+
+
+def default_folder(command: str, simulation: SimConfig, name: str) -> Path:
+    """Where ``command`` writes for ``name`` without ``--out``: ``runs/COMMAND/WORLD/NAME``, the world followed
+    by the engine where it is not MuJoCo, so that a result in one world never overwrites another's."""
+    world = simulation.world if simulation.engine == "mujoco" else f"{simulation.world}-{simulation.engine}"
+    return Path("runs") / command / world / name

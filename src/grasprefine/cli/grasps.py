@@ -22,6 +22,7 @@ from grasprefine.cli.common import (
     TrialSeedOpt,
     TrialsOpt,
     command,
+    default_folder,
     emit,
     fail,
     folder_name,
@@ -189,7 +190,10 @@ def label(
         typer.Option(help="The capture's camera file (JSON: fx, fy, cx, cy and height_m or a 4×4 pose)."),
     ] = None,
     as_json: JsonOpt = False,
-    out: Annotated[Path | None, typer.Option(help="Folder for overlay.png (default runs/label/NAME).")] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Folder for overlay.png (default runs/label/WORLD/NAME)."),
+    ] = None,
     *,
     simulation: SimConfig,
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the modelled sensor's noise.")] = DEFAULTS.seed,
@@ -218,7 +222,7 @@ def label(
         labels = label_simulator_image(sim, labeler_config(fallback), seed=seed)
         name, picture = str(obj), sim.image.rgb
         candidates = [c.to_dict() for c in labels.candidates]
-    folder = out or Path("runs") / "label" / folder_name(name)
+    folder = out or default_folder("label", simulation, folder_name(name))
     folder.mkdir(parents=True, exist_ok=True)
     jaw = labels.jaw.pad_width_px if labels.jaw else 10.0
     # A 1 cm bar on the plane the labeller sized the jaws on (none when it found no object to size them on).
@@ -257,7 +261,9 @@ def evaluate(
     seed: TrialSeedOpt = DEFAULTS.seed,
     threads: Annotated[int | None, typer.Option(min=1, help="Threads for the trials (default: one per core).")] = None,
     as_json: JsonOpt = False,
-    out: Annotated[Path | None, typer.Option(help="Folder for overlay.png (default runs/evaluate/OBJECT).")] = None,
+    out: Annotated[
+        Path | None, typer.Option(help="Folder for overlay.png (default runs/evaluate/WORLD/OBJECT).")
+    ] = None,
     *,
     simulation: SimConfig,
     objective: ObjectiveOpt = None,
@@ -285,7 +291,7 @@ def evaluate(
     payload = {"world": simulation.world} | evaluation.to_dict()
     if sim is not None:
         payload["material"] = sim.material_dict()
-        folder = out or Path("runs") / "evaluate" / folder_name(obj)
+        folder = out or default_folder("evaluate", simulation, folder_name(obj))
         folder.mkdir(parents=True, exist_ok=True)
         colours = [OUTCOME_COLOURS[min(r.trials, key=lambda t: t.score).outcome] for r in evaluation.results]
         jaw = labels.jaw.pad_width_px if labels is not None and labels.jaw else 10.0

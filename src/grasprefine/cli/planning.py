@@ -19,6 +19,7 @@ from grasprefine.cli.common import (
     RefinerSettingOpt,
     choices,
     command,
+    default_folder,
     emit,
     fail,
     names_of,
@@ -46,11 +47,16 @@ def plan(
         str, typer.Option(help=f"How grasps are judged: {choices({n: m.description for n, m in METHODS.items()})}")
     ] = PlanConfig.method,
     refiner: Annotated[
-        str, typer.Option(help=f"Refiner of the best candidate when it is not a robust success: {names_of(REFINERS)}.")
-    ] = PlanConfig.refiner,
+        str | None,
+        typer.Option(
+            help=f"Refiner of the best candidate when it is not a robust success: {names_of(REFINERS)} "
+            f"(default {PlanConfig.refiner})."
+        ),
+    ] = None,
     budget: Annotated[
-        int, typer.Option(min=0, help="Uncertainty samples the refiner may simulate.")
-    ] = PlanConfig.budget,
+        int | None,
+        typer.Option(min=0, help=f"Uncertainty samples the refiner may simulate (default {PlanConfig.budget})."),
+    ] = None,
     refiner_setting: RefinerSettingOpt = None,
     top: Annotated[int, typer.Option(min=1, help="Grasps to return, best first.")] = PlanConfig.top,
     seed: Annotated[int, typer.Option(min=0, help="Seed of the uncertainty samples and the refiner.")] = 0,
@@ -70,7 +76,9 @@ def plan(
     ] = COMMAND_WORLD,
     gripper: GripperOpt = DEFAULTS.sim.gripper.model,
     grip_force: GripForceOpt = None,
-    out: Annotated[Path | None, typer.Option(help="Folder for overlay.png and plan.json.")] = None,
+    out: Annotated[
+        Path | None, typer.Option(help="Folder for overlay.png and plan.json (default runs/plan/WORLD/DEPTH'S NAME).")
+    ] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """From one overhead depth capture (and no model of the object) to ranked grasps: the rectangle in the
@@ -81,9 +89,18 @@ def plan(
 
     if method not in METHODS:
         fail(f"--method {method!r}: choose one of {names_of(METHODS)}")
+    chosen = METHODS[method]
+    if model is not None and not chosen.uses_model:
+        users = ", ".join(name for name, m in METHODS.items() if m.uses_model)
+        fail(f"--model {model}: --method {method} judges by no learned model (these do: {users})")
+    given = {"--refiner": refiner, "--budget": budget, "--refiner-setting": refiner_setting}
+    unused = [option for option, value in given.items() if value is not None]
+    if unused and not chosen.refines:
+        refiners = ", ".join(name for name, m in METHODS.items() if m.refines)
+        fail(f"{unused[0]}: --method {method} refines no grasp (these do: {refiners})")
+    refiner = refiner or PlanConfig.refiner
+    budget = PlanConfig.budget if budget is None else budget
     settings = refiner_config(refiner, refiner_setting)
-    if model is not None and method == "reconstruct":
-        fail(f"--model {model}: only --method network, network-first and both judge by a learned model")
     for option, value in (("--mass-kg", mass_kg), ("--friction", friction)):
         if value is not None and not value > 0:
             fail(f"{option} {value:g}: must be positive")
@@ -105,7 +122,7 @@ def plan(
     progress = None if as_json else (lambda stage: typer.echo(f"… {stage}", err=True))
     result = plan_capture(capture, config, simulation, transform, progress=progress)
     payload = result.to_dict() | {"depth": str(depth)}
-    folder = out or Path("runs") / "plan" / depth.stem
+    folder = out or default_folder("plan", simulation, depth.stem)
     payload["overlay"] = str(_write_overlay(result, capture, picture, simulation.gripper.pad_size[1], folder))
     (folder / "plan.json").write_text(json.dumps(payload, indent=2) + "\n")
 

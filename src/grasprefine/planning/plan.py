@@ -656,25 +656,43 @@ def plan_network_first(inputs: PlanInputs) -> Plan:
 
 @dataclass(frozen=True)
 class PlanMethod:
-    """One way of judging grasps: what it means and the function that plans with it."""
+    """One way of judging grasps: what it means, the function that plans with it, and what it uses.
+
+    Attributes:
+        uses_model: whether it judges or proposes by the learned model (``model_path``).
+        refines: whether it may refine a grasp in simulation (``refiner``, ``refiner_config``, ``budget``).
+    """
 
     description: str
     plan: Callable[[PlanInputs], Plan]
+    uses_model: bool
+    refines: bool
 
 
 METHODS: dict[str, PlanMethod] = {
     "reconstruct": PlanMethod(
-        "a 2.5D model of the object from the capture, robust refinement in simulation on it", plan_with_reconstruction
+        "a 2.5D model of the object from the capture, robust refinement in simulation on it",
+        plan_with_reconstruction,
+        uses_model=False,
+        refines=True,
     ),
     "network": PlanMethod(
-        "the learned model of the world's robust success on crops of the capture, no simulation", plan_with_network
+        "the learned model of the world's robust success on crops of the capture, no simulation",
+        plan_with_network,
+        uses_model=True,
+        refines=False,
     ),
     "network-first": PlanMethod(
         "network, and reconstruct for a capture the network cannot judge (no model, no candidate, tilted view)",
         plan_network_first,
+        uses_model=True,
+        refines=True,
     ),
     "both": PlanMethod(
-        "the network's best proposals, judged by robust estimates on the reconstruction", plan_with_both
+        "the network's best proposals, judged by robust estimates on the reconstruction",
+        plan_with_both,
+        uses_model=True,
+        refines=True,
     ),
 }
 """The ways ``plan`` judges a grasp: the one registry a new method is added to."""
