@@ -251,8 +251,8 @@ def test_a_warning_logged_under_refine_s_progress_bar_is_written_above_it(monkey
         (["centred=true"], "unknown setting(s) learned.centred"),
         (["cem.samples=24"], "unknown setting(s) learned.cem"),
         (["centre=maybe"], "learned.centre must be"),
-        (["proposals=0"], "[learned] proposals must be at least 1"),
-        (["elite_fraction=2"], "[learned] elite_fraction must be in (0, 1]"),
+        (["proposals=0"], "learned.proposals must be at least 1"),
+        (["elite_fraction=2"], "learned.elite_fraction must be in (0, 1]"),
         (["model_path=no-such.pt"], "model_path=no-such.pt: no such file"),
     ],
 )

@@ -220,12 +220,17 @@ def test_config_from_toml_with_overrides(tmp_path):
 
 BAD_SETTINGS = {
     "unknown key": ("[sim.gripper]\ngrip_strength = 1\n", r"^unknown setting\(s\) sim\.gripper\.grip_strength$"),
-    "refused value": ("[robust]\ntarget_p = 2\n", r"^\[robust\] target_p must be in \(0, 1\], got 2\.0$"),
+    "refused value": ("[robust]\ntarget_p = 2\n", r"^robust\.target_p must be in \(0, 1\], got 2\.0$"),
     "string for an integer": (
         '[learned]\ntorch_threads = "two"\n',
         r"^learned\.torch_threads must be an integer, got 'two'$",
     ),
     "integer for a bool": ("[robust]\nconfirm = 1\n", r"^robust\.confirm must be true or false, got 1$"),
+    "quoted bool": (
+        '[robust]\nconfirm = "true"\n',
+        r"^robust\.confirm must be true or false, got 'true' \(a string: write it without the quotes\)$",
+    ),
+    "quoted number": ('[dqn]\ngamma = "0.9"\n', r"^dqn\.gamma must be a number, got '0\.9' \(a string: write it"),
     "bool for an integer": ("budget = true\n", r"^budget must be an integer, got True$"),
     "fraction for an optional integer": ("objects = 300.5\n", r"^objects must be an integer, got 300\.5$"),
     "number for a table": ("robust = 0.9\n", r"^robust must be a table of settings, got 0\.9$"),

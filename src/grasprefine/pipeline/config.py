@@ -274,7 +274,8 @@ def build(cls: type, values: dict[str, Any], where: str = "") -> Any:
     """Instantiate dataclass ``cls`` from nested ``values``, or raise one ValueError naming the place.
 
     An unknown key, a value of the wrong type (:func:`_setting`) and a value the dataclass refuses are
-    errors; the message names the key (``robust.target_p``) or the section (``[robust]``).
+    errors; the message names the key (``robust.target_p must …``), or the section where the dataclass's own
+    message names no one key first (``[robust] need 1 <= min_samples <= max_samples …``).
     """
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
@@ -285,8 +286,12 @@ def build(cls: type, values: dict[str, Any], where: str = "") -> Any:
     try:
         return cls(**kwargs)
     except (TypeError, ValueError) as error:  # a value the dataclass's own checks refuse
+        message = str(error)
+        first, _, rest = message.partition(" ")
+        if first in names and rest.startswith("must"):  # "KEY must …": named in full, as the type checks do
+            raise ValueError(f"{where}{message}") from error
         section = f"[{where.removesuffix('.')}] " if where else ""
-        raise ValueError(f"{section}{error}") from error
+        raise ValueError(f"{section}{message}") from error
 
 
 def _setting(value: Any, hint: Any, name: str) -> Any:
@@ -317,9 +322,22 @@ def _setting(value: Any, hint: Any, name: str) -> Any:
     if hint in _SCALARS:
         accepted, description = _SCALARS[hint]
         if not isinstance(value, accepted) or (isinstance(value, bool) and hint is not bool):
-            raise ValueError(f"{name} must be {description}, got {value!r}")
+            quoted = " (a string: write it without the quotes)" if _reads_as(value, hint) else ""
+            raise ValueError(f"{name} must be {description}, got {value!r}{quoted}")
         return float(value) if hint is float else value
     return value
+
+
+def _reads_as(value: Any, hint: type) -> bool:
+    """Whether ``value`` is a string whose text, unquoted in TOML, would be a value of scalar type ``hint``."""
+    if not isinstance(value, str) or hint is str:
+        return False
+    try:
+        read = tomllib.loads(f"value = {value}")["value"]
+    except tomllib.TOMLDecodeError:
+        return False
+    accepted, _ = _SCALARS[hint]
+    return isinstance(read, accepted) and (hint is bool or not isinstance(read, bool))
 
 
 def load_config(path: Path | None, **overrides: Any) -> RunConfig:
