@@ -224,18 +224,16 @@ def test_refine_shows_its_progress_on_a_terminal_and_only_the_result_on_stdout(m
 
 
 def test_a_warning_logged_under_refine_s_progress_bar_is_written_above_it(monkeypatch, capsys):
-    """Pytest's log capture stands in for the handler-less root logger: only the bar's redirection puts the
-    record on stderr."""
     import logging
 
     import grasprefine.cli.common
 
     monkeypatch.setattr(grasprefine.cli.common, "stderr_is_terminal", lambda: True)
-    with grasprefine.cli.common.refinement_progress(10, "trials", disable=False):
+    monkeypatch.setattr(logging.getLogger(), "handlers", [])  # no logging configured, as in the command
+    with grasprefine.cli.common.refinement_progress(10, "trials", disable=False) as show:
+        show("search", type("Session", (), {"best": None, "trials_used": 3})())
         logging.getLogger("grasprefine.mujoco").warning("MuJoCo: a warning mid-search")
-    assert "MuJoCo: a warning mid-search\n" in capsys.readouterr().err
-    logging.getLogger("grasprefine.mujoco").warning("MuJoCo: after the bar")
-    assert "after the bar" not in capsys.readouterr().err  # the redirection ends with the bar
+    assert re.search(r"\r +\rMuJoCo: a warning mid-search\n", capsys.readouterr().err)  # the bar blanked first
 
 
 @pytest.mark.parametrize(
@@ -397,6 +395,9 @@ def test_without_out_each_world_and_engine_gets_its_own_folder(tmp_path, monkeyp
     evaluated = runner.invoke(app, ["evaluate", cube, "--world", "paper", "--trials", "1", "--json"])
     assert evaluated.exit_code == 0, evaluated.output
     assert json.loads(evaluated.output)["overlay"] == "runs/evaluate/paper/box_0.04x0.04x0.04/overlay.png"
+    assert runner.invoke(app, ["render", cube, "--out", "r"]).exit_code == 0
+    captured = runner.invoke(app, ["label", "--depth", "r/depth.npy", "--camera", "r/camera.json", "--json"])
+    assert json.loads(captured.output)["overlay"] == "runs/label/capture/depth/overlay.png"  # a capture: no world
     from grasprefine.cli.common import default_folder
     from grasprefine.sim import SimConfig
 

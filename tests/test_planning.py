@@ -210,9 +210,12 @@ def test_plan_bad_input_is_one_line_and_status_2(box_capture, option, value, mes
 @pytest.mark.parametrize(
     ("method", "options", "message"),
     [
-        ("network", ["--budget", "50"], "--budget: --method network refines no grasp (these do: reconstruct, "),
-        ("network", ["--refiner", "learned"], "--refiner: --method network refines no grasp"),
-        ("network", ["--refiner-setting", "samples=8"], "--refiner-setting: --method network refines no grasp"),
+        ("network", ["--budget", "50"], "--budget: --method network simulates nothing (these do: reconstruct, "),
+        ("network", ["--refiner", "learned"], "--refiner: --method network simulates nothing"),
+        ("network", ["--refiner-setting", "samples=8"], "--refiner-setting: --method network simulates nothing"),
+        ("network", ["--mass-kg", "0.2"], "--mass-kg: --method network simulates nothing"),
+        ("network", ["--friction", "0.5"], "--friction: --method network simulates nothing"),
+        ("network", ["--grip-force", "30"], "--grip-force: --method network simulates nothing"),
         ("reconstruct", ["--model", "m.pt"], "--model m.pt: --method reconstruct judges by no learned model"),
     ],
 )

@@ -119,7 +119,7 @@ def test_concurrent_clients_beyond_capacity_are_told_busy_and_the_rest_answered(
         ("no intrinsics", 400, "camera: lacks the intrinsics fy, cx, cy (pixels)"),
         ("table", 400, "depth: no object stands above the table plane"),
         ("bad extrinsics", 400, "extrinsics: the camera-to-robot transform must be a 4×4 rigid"),
-        ("network budget", 400, "budget: method network refines no grasp (these do: reconstruct, network-first"),
+        ("network budget", 400, "budget: method network simulates nothing (these do: reconstruct, network-first"),
         ("oversized", 413, "exceeds the limit of 1048576"),
     ],
 )

@@ -309,20 +309,23 @@ def test_forced_instability_is_a_simulation_error_logged_and_leaves_no_mujoco_lo
 
 def test_mujoco_warns_once_of_each_kind_and_logs_its_repeats_at_debug_level(monkeypatch, caplog):
     from grasprefine import _mujoco
+    from grasprefine._mujoco import mujoco
 
     monkeypatch.setattr(_mujoco, "_warned", set())
-    qacc = "Nan, Inf or huge value in QACC at DOF {}. The simulation is unstable. Time = {}."
+    warning = mujoco.mjtWarning
+    qacc, inertia = (
+        mujoco.mju_warningText(w, dof) for w, dof in ((warning.mjWARN_BADQACC, 12), (warning.mjWARN_INERTIA, 7))
+    )
     with caplog.at_level("DEBUG", logger="grasprefine.mujoco"):
-        _mujoco._log_warning(qacc.format(12, "1.2340"))
-        _mujoco._log_warning(qacc.format(3, "0.5000"))  # the same kind at another DOF and time
-        _mujoco._log_warning("Inertia matrix is too close to singular at DOF 7. Check model. Time = 0.0000.")
-    levels = [(r.levelname, r.getMessage().split(" at DOF")[0]) for r in caplog.records]
-    assert levels == [
-        ("WARNING", "MuJoCo: Nan, Inf or huge value in QACC"),
-        ("DEBUG", "MuJoCo: Nan, Inf or huge value in QACC"),
-        ("WARNING", "MuJoCo: Inertia matrix is too close to singular"),
-    ]
-    assert "sim_error" in caplog.records[0].getMessage() and "sim_error" not in caplog.records[1].getMessage()
+        _mujoco._log_warning(f"{qacc} Time = 1.2340.")  # as MuJoCo words it: the time appended
+        _mujoco._log_warning(f"{mujoco.mju_warningText(warning.mjWARN_BADQACC, 3)} Time = 0.5000.")  # its repeat
+        _mujoco._log_warning(f"{inertia} Time = 0.0000.")
+        _mujoco._log_warning("Unknown warning type Time = 2.0000.")  # no instability: no word of the trial
+    records = [(r.levelname, r.getMessage()) for r in caplog.records]
+    assert [level for level, _ in records] == ["WARNING", "DEBUG", "WARNING", "WARNING"]
+    for (_, message), text in zip(records, (qacc, "Nan, Inf or huge value in QACC", inertia, "Unknown"), strict=True):
+        assert message.startswith(f"MuJoCo: {text}"), message
+    assert ["sim_error" in message for _, message in records] == [True, False, True, False]
 
 
 def test_an_instability_in_the_hold_is_named_even_when_the_object_was_lost_in_the_lift():

@@ -14,6 +14,7 @@ and logs its repeats at DEBUG level, where a run of thousands of trials would ot
 import logging
 import os
 import re
+import threading
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -36,23 +37,35 @@ contact or constraint buffer, and NaN, infinite or huge positions, velocities, a
 (after the last three MuJoCo resets the state)."""
 
 
+def _kind(message: str) -> str:
+    """A warning's text with its numbers (the DOF, the time, a count) left out: what its repeats share."""
+    return re.sub(r"[-+]?\d+(\.\d+)?", "#", message.strip())
+
+
+_INSTABILITY_KINDS = tuple(_kind(mujoco.mju_warningText(w, 0)) for w in INSTABILITY_WARNINGS)
+"""How the texts of :data:`INSTABILITY_WARNINGS` begin (MuJoCo appends the time)."""
+
 _warned: set[str] = set()
 """The kinds of MuJoCo warning this process has logged at WARNING level (see :func:`_log_warning`)."""
+_warned_lock = threading.Lock()
 
 
 def _log_warning(message: str) -> None:
-    """Log a MuJoCo warning: the first of its kind in this process (its text with the numbers left out: the
-    DOF, the time) at WARNING level with what it means for a trial, its repeats at DEBUG."""
-    kind = re.sub(r"\d+(\.\d+)?", "#", message)
-    if kind in _warned:
-        log.debug("MuJoCo: %s", message)
-        return
-    _warned.add(kind)
-    log.warning(
-        "MuJoCo: %s (a trial that raises an instability warning fails, and its sim_error names the warning; "
-        "repeats of this one are logged at DEBUG level)",
-        message.strip(),
-    )
+    """Log a MuJoCo warning: the first of its kind in this process (:func:`_kind`) at WARNING level, an
+    instability with what it means for the trial, its repeats at DEBUG."""
+    kind = _kind(message)
+    with _warned_lock:
+        first = kind not in _warned
+        _warned.add(kind)
+    if not first:
+        log.debug("MuJoCo: %s", message.strip())
+    elif kind.startswith(_INSTABILITY_KINDS):
+        log.warning(
+            "MuJoCo: %s (the trial fails, and its sim_error names the warning; repeats are logged at DEBUG level)",
+            message.strip(),
+        )
+    else:
+        log.warning("MuJoCo: %s (repeats are logged at DEBUG level)", message.strip())
 
 
 def route_warnings() -> None:

@@ -27,11 +27,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import multiprocessing
 import sys
 from collections import deque
 from collections.abc import Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,6 +47,7 @@ from grasprefine.datasets import sha256
 from grasprefine.envs import GraspRefineEnv
 from grasprefine.evaluation import evaluate_object
 from grasprefine.learning.model import load_model, shared_model
+from grasprefine.logs import above_bars, spawn_pool
 from grasprefine.objectives import STOP_SCORE, TRIALS, Objective, PaperObjective, make_objective
 from grasprefine.objectives.robust import RobustConfig
 from grasprefine.objects import object_seed
@@ -173,7 +173,7 @@ def train_cross_dqn(
     losses: list[float] = []
     steps, empty_visits = int(earlier.get("transitions", 0)), 0
     bar = tqdm(total=config.episodes, desc="cross-dqn", unit="episode", disable=not progress, file=sys.stderr)
-    with _pool(workers) as pool, bar:
+    with _pool(workers) as pool, bar, above_bars():
         pending: deque[Future] = deque()
 
         def send() -> None:
@@ -261,8 +261,7 @@ def _pool(workers: int):
         from contextlib import nullcontext
 
         return nullcontext(None)
-    # spawn, not fork: this process may hold a GL context, which forked children can deadlock on.
-    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+    return spawn_pool(workers)
 
 
 def _play(job: EpisodeJob) -> EpisodeRecord:

@@ -11,7 +11,6 @@ import dataclasses
 import functools
 import inspect
 import json
-import logging
 import sys
 import tomllib
 from collections.abc import Callable, Iterator, Sequence
@@ -197,13 +196,14 @@ def refinement_progress(budget: int, unit: str, disable: bool) -> Iterator[Calla
         yield None
         return
     from tqdm import tqdm
-    from tqdm.contrib.logging import logging_redirect_tqdm
+
+    from grasprefine.logs import above_bars
 
     # Elapsed time only: a forecast against the whole budget misleads, since most searches stop well before it.
     searching = f"{{desc}}: {{n_fmt}}/{{total_fmt}} {unit} [{{elapsed}}]{{postfix}}"
     searched = f"{{desc}} after {{n_fmt}}/{{total_fmt}} {unit} of search [{{elapsed}}]{{postfix}}"
     bar = tqdm(total=budget, desc="search", bar_format=searching, leave=False, file=sys.stderr)
-    with bar, logging_redirect_tqdm([logging.getLogger("grasprefine")]):  # warnings above the bar, not through it
+    with bar, above_bars():
 
         def show(stage: str, session: Any) -> None:
             if session.best is not None:

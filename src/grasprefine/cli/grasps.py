@@ -192,7 +192,9 @@ def label(
     as_json: JsonOpt = False,
     out: Annotated[
         Path | None,
-        typer.Option(help="Folder for overlay.png (default runs/label/WORLD/NAME)."),
+        typer.Option(
+            help="Folder for overlay.png (default runs/label/WORLD/OBJECT; a capture's runs/label/capture/DEPTH)."
+        ),
     ] = None,
     *,
     simulation: SimConfig,
@@ -214,6 +216,7 @@ def label(
         jaws = simulation.gripper  # the labeller's jaws are the chosen gripper's
         labels = label_image(capture.depth_m, capture.camera, jaws.max_opening, jaws.pad_size, labeler_config(fallback))
         name, picture = str(depth), depth_to_rgb(capture.depth_m)
+        default = Path("runs") / "label" / "capture" / depth.stem  # a capture is in no world
         candidates = capture_candidates(labels.candidates, capture)
     else:
         from grasprefine.evaluation import label_simulator_image
@@ -222,7 +225,8 @@ def label(
         labels = label_simulator_image(sim, labeler_config(fallback), seed=seed)
         name, picture = str(obj), sim.image.rgb
         candidates = [c.to_dict() for c in labels.candidates]
-    folder = out or default_folder("label", simulation, folder_name(name))
+        default = default_folder("label", simulation, folder_name(obj))
+    folder = out or default
     folder.mkdir(parents=True, exist_ok=True)
     jaw = labels.jaw.pad_width_px if labels.jaw else 10.0
     # A 1 cm bar on the plane the labeller sized the jaws on (none when it found no object to size them on).

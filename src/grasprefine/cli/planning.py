@@ -77,7 +77,8 @@ def plan(
     gripper: GripperOpt = DEFAULTS.sim.gripper.model,
     grip_force: GripForceOpt = None,
     out: Annotated[
-        Path | None, typer.Option(help="Folder for overlay.png and plan.json (default runs/plan/WORLD/DEPTH'S NAME).")
+        Path | None,
+        typer.Option(help="Folder for overlay.png and plan.json (default runs/plan/WORLD/DEPTH, the file's stem)."),
     ] = None,
     as_json: JsonOpt = False,
 ) -> None:
@@ -93,12 +94,19 @@ def plan(
     if model is not None and not chosen.uses_model:
         users = ", ".join(name for name, m in METHODS.items() if m.uses_model)
         fail(f"--model {model}: --method {method} judges by no learned model (these do: {users})")
-    given = {"--refiner": refiner, "--budget": budget, "--refiner-setting": refiner_setting}
-    unused = [option for option, value in given.items() if value is not None]
-    if unused and not chosen.refines:
-        refiners = ", ".join(name for name, m in METHODS.items() if m.refines)
-        fail(f"{unused[0]}: --method {method} refines no grasp (these do: {refiners})")
-    refiner = refiner or PlanConfig.refiner
+    simulated = {
+        "--refiner": refiner,
+        "--budget": budget,
+        "--refiner-setting": refiner_setting,
+        "--mass-kg": mass_kg,
+        "--friction": friction,
+        "--grip-force": grip_force,
+    }
+    unused = [option for option, value in simulated.items() if value is not None]
+    if unused and not chosen.simulates:
+        simulating = ", ".join(name for name, m in METHODS.items() if m.simulates)
+        fail(f"{unused[0]}: --method {method} simulates nothing (these do: {simulating})")
+    refiner = PlanConfig.refiner if refiner is None else refiner
     budget = PlanConfig.budget if budget is None else budget
     settings = refiner_config(refiner, refiner_setting)
     for option, value in (("--mass-kg", mass_kg), ("--friction", friction)):

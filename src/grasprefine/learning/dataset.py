@@ -37,12 +37,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import multiprocessing
 import re
 import sys
 import zlib
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -52,6 +50,7 @@ import numpy as np
 from grasprefine.differences import differing_settings
 from grasprefine.lattice import STEP, GraspLattice, lattice_around
 from grasprefine.learning.crop import CropConfig, grasp_crops, opening_m
+from grasprefine.logs import above_bars, spawn_pool
 from grasprefine.objectives.paper import TRIALS, ResultCache, cached_results
 from grasprefine.objectives.robust import RobustConfig, estimate_robust
 from grasprefine.objects import object_seed
@@ -168,7 +167,7 @@ def build_dataset(
     todo = [spec for spec in dict.fromkeys(objects) if not (folder / "shards" / shard_name(spec)).exists()]
     jobs = [(folder, spec, config, sim_config, seed, cache_path) for spec in todo]
     bar = tqdm(total=len(jobs), desc="dataset", unit="obj", disable=not progress, file=sys.stderr)
-    with bar:
+    with bar, above_bars():
         for spec, count, reason in _map(_build_shard, jobs, workers):
             bar.update()
             bar.set_postfix_str(f"{spec}: {count} grasps" if not reason else f"{spec}: {reason[:40]}")
@@ -190,8 +189,7 @@ def _map(function: Callable, jobs: list, workers: int) -> Iterator:
     if workers <= 1:
         yield from map(function, jobs)
         return
-    # spawn, not fork: this process may hold a GL context, which forked children can deadlock on.
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+    with spawn_pool(workers) as pool:
         yield from pool.map(function, jobs)
 
 

@@ -1,7 +1,8 @@
 """Where the per-object tasks run: a local process pool (default) or a Ray cluster.
 
 Both yield records as objects finish, in any order; the caller stores each at once. Each local worker is a
-fresh process (``spawn``), with its own MuJoCo models and GL context.
+fresh process (``spawn``), with its own MuJoCo models and GL context; its log records (MuJoCo's warnings) are
+logged in the run's process, above its progress bars. Ray's workers keep theirs (``log_to_driver=False``).
 """
 
 from __future__ import annotations
@@ -9,11 +10,12 @@ from __future__ import annotations
 import multiprocessing
 import os
 from collections.abc import Callable, Generator, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from grasprefine.evaluation import ObjectClass
+from grasprefine.logs import spawn_pool
 from grasprefine.pipeline.config import RunConfig
 from grasprefine.pipeline.tasks import process_object
 from grasprefine.store import ObjectRecord
@@ -77,8 +79,7 @@ class LocalExecutor:
         self, jobs: list[Job], config: RunConfig, workers: int
     ) -> Generator[ObjectRecord, None, tuple[list[Job], list[Job]]]:
         """Run ``jobs`` in a fresh pool; returns (jobs started when the pool broke, jobs never started)."""
-        context = multiprocessing.get_context("spawn")
-        started = context.SimpleQueue()
+        started = multiprocessing.get_context("spawn").SimpleQueue()
         by_position = dict(jobs)
         unfinished = set(by_position)
         began: set[int] = set()
@@ -87,9 +88,7 @@ class LocalExecutor:
             while not started.empty():
                 began.add(started.get())
 
-        with ProcessPoolExecutor(
-            min(workers, len(jobs)), mp_context=context, initializer=_announce_to, initargs=(started,)
-        ) as pool:
+        with spawn_pool(min(workers, len(jobs)), _announce_to, (started,)) as pool:
             futures = {pool.submit(_announced, self.task, p, n, config): p for p, n in jobs}
             try:
                 for future in as_completed(futures):

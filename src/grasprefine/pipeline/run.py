@@ -9,7 +9,6 @@ from the finished folder by :func:`grasprefine.report.write_report` (the ``run``
 from __future__ import annotations
 
 import json
-import logging
 import sys
 from collections import Counter
 from collections.abc import Callable
@@ -17,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
-from tqdm.contrib.logging import logging_redirect_tqdm
 
 from grasprefine.differences import differing_settings
+from grasprefine.logs import above_bars
 from grasprefine.objectives import make_objective
 from grasprefine.objects import dataset_objects as folder_objects
 from grasprefine.objects.urdfs import URDF_COUNT
@@ -122,8 +121,7 @@ def run_experiment(
         # its total grows as evaluations reveal them). Both advance as objects finish.
         evaluated = tqdm(total=len(jobs), desc="evaluate", unit="obj", disable=quiet, file=sys.stderr, position=0)
         refined = tqdm(total=0, desc="refine  ", unit="obj", disable=quiet, file=sys.stderr, position=1)
-        # Warnings logged in this process (a one-worker run's MuJoCo warnings) are written above the bars.
-        with evaluated, refined, logging_redirect_tqdm([logging.getLogger("grasprefine")]):
+        with evaluated, refined, above_bars():  # the workers' warnings come to this process (executors)
             for record in runner.run(jobs, config):
                 store.add(record)
                 counts[record.object_class] += 1

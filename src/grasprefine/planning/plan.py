@@ -660,13 +660,14 @@ class PlanMethod:
 
     Attributes:
         uses_model: whether it judges or proposes by the learned model (``model_path``).
-        refines: whether it may refine a grasp in simulation (``refiner``, ``refiner_config``, ``budget``).
+        simulates: whether it judges grasps in simulation, on the reconstruction (and may refine one there): what
+            ``refiner``, ``refiner_config``, ``budget``, ``mass_kg``, ``friction`` and the grip force act on.
     """
 
     description: str
     plan: Callable[[PlanInputs], Plan]
     uses_model: bool
-    refines: bool
+    simulates: bool
 
 
 METHODS: dict[str, PlanMethod] = {
@@ -674,25 +675,25 @@ METHODS: dict[str, PlanMethod] = {
         "a 2.5D model of the object from the capture, robust refinement in simulation on it",
         plan_with_reconstruction,
         uses_model=False,
-        refines=True,
+        simulates=True,
     ),
     "network": PlanMethod(
         "the learned model of the world's robust success on crops of the capture, no simulation",
         plan_with_network,
         uses_model=True,
-        refines=False,
+        simulates=False,
     ),
     "network-first": PlanMethod(
         "network, and reconstruct for a capture the network cannot judge (no model, no candidate, tilted view)",
         plan_network_first,
         uses_model=True,
-        refines=True,
+        simulates=True,
     ),
     "both": PlanMethod(
         "the network's best proposals, judged by robust estimates on the reconstruction",
         plan_with_both,
         uses_model=True,
-        refines=True,
+        simulates=True,
     ),
 }
 """The ways ``plan`` judges a grasp: the one registry a new method is added to."""

@@ -216,8 +216,9 @@ def _parse(body: PlanRequest, config: ServiceConfig) -> tuple[Capture, PlanConfi
         raise ValueError(f"world: choose one of {', '.join(WORLDS)}, got {world!r}")
     if body.method not in METHODS:
         raise ValueError(f"method: choose one of {', '.join(METHODS)}, got {body.method!r}")
-    if "budget" in body.model_fields_set and not METHODS[body.method].refines:
-        refiners = ", ".join(name for name, method in METHODS.items() if method.refines)
-        raise ValueError(f"budget: method {body.method} refines no grasp (these do: {refiners})")
+    unused = sorted(body.model_fields_set & {"budget", "mass_kg", "friction"})
+    if unused and not METHODS[body.method].simulates:
+        simulating = ", ".join(name for name, method in METHODS.items() if method.simulates)
+        raise ValueError(f"{unused[0]}: method {body.method} simulates nothing (these do: {simulating})")
     options = body.model_dump(include={"method", "budget", "top", "seed", "mass_kg", "friction"})
     return capture, PlanConfig(workers=1, **options), replace(config.sim, world=world), extrinsics
