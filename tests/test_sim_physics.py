@@ -307,25 +307,31 @@ def test_forced_instability_is_a_simulation_error_logged_and_leaves_no_mujoco_lo
     assert again.sim_error is not None and "mjWARN_BADQVEL" in again.sim_error and not again.success
 
 
-def test_mujoco_warns_once_of_each_kind_and_logs_its_repeats_at_debug_level(monkeypatch, caplog):
+def test_mujoco_warns_once_of_an_instability_and_of_each_other_kind_and_logs_repeats_at_debug_level(
+    monkeypatch, caplog
+):
     from grasprefine import _mujoco
     from grasprefine._mujoco import mujoco
 
     monkeypatch.setattr(_mujoco, "_warned", set())
     warning = mujoco.mjtWarning
-    qacc, inertia = (
-        mujoco.mju_warningText(w, dof) for w, dof in ((warning.mjWARN_BADQACC, 12), (warning.mjWARN_INERTIA, 7))
-    )
+
+    def worded(kind, dof, time):  # as MuJoCo words it: the time appended
+        return f"{mujoco.mju_warningText(kind, dof)} Time = {time}."
+
     with caplog.at_level("DEBUG", logger="grasprefine.mujoco"):
-        _mujoco._log_warning(f"{qacc} Time = 1.2340.")  # as MuJoCo words it: the time appended
-        _mujoco._log_warning(f"{mujoco.mju_warningText(warning.mjWARN_BADQACC, 3)} Time = 0.5000.")  # its repeat
-        _mujoco._log_warning(f"{inertia} Time = 0.0000.")
+        _mujoco._log_warning(worded(warning.mjWARN_BADQACC, 12, "1.2340"))
+        _mujoco._log_warning(worded(warning.mjWARN_BADQACC, 3, "0.5000"))  # the same at another DOF and time
+        _mujoco._log_warning(worded(warning.mjWARN_INERTIA, 7, "1.2360"))  # another instability
         _mujoco._log_warning("Unknown warning type Time = 2.0000.")  # no instability: no word of the trial
+        _mujoco._log_warning("Unknown warning type Time = 3.0000.")
     records = [(r.levelname, r.getMessage()) for r in caplog.records]
-    assert [level for level, _ in records] == ["WARNING", "DEBUG", "WARNING", "WARNING"]
-    for (_, message), text in zip(records, (qacc, "Nan, Inf or huge value in QACC", inertia, "Unknown"), strict=True):
-        assert message.startswith(f"MuJoCo: {text}"), message
-    assert ["sim_error" in message for _, message in records] == [True, False, True, False]
+    assert [level for level, _ in records] == ["WARNING", "DEBUG", "DEBUG", "WARNING", "DEBUG"]
+    first, _, inertia, other, _ = (message for _, message in records)
+    assert first.startswith(f"MuJoCo: {mujoco.mju_warningText(warning.mjWARN_BADQACC, 12)} Time = 1.2340.")
+    assert "sim_error" in first and "sim_error" not in other
+    assert inertia == f"MuJoCo: {worded(warning.mjWARN_INERTIA, 7, '1.2360')}"
+    assert other.startswith("MuJoCo: Unknown warning type Time = 2.0000. (repeats")
 
 
 def test_an_instability_in_the_hold_is_named_even_when_the_object_was_lost_in_the_lift():

@@ -7,8 +7,9 @@ MuJoCo's default warning handler prints to the console and appends to ``MUJOCO_L
 working directory. :func:`route_warnings` replaces it with Python logging (logger ``grasprefine.mujoco``), so
 nothing is written into the user's folder; the simulator calls it before building a scene. The simulation
 itself learns of an instability from ``mjData.warning`` (see :data:`INSTABILITY_WARNINGS`), not from the log,
-and records it in the trial (``sim_error``); so the log says once per process what a kind of warning means
-and logs its repeats at DEBUG level, where a run of thousands of trials would otherwise print hundreds.
+and records it in the trial (``sim_error``); so the log says once per process what an instability means
+(and once each other kind of warning) and logs the repeats at DEBUG level, where a run of thousands of trials
+would otherwise print hundreds.
 """
 
 import logging
@@ -43,7 +44,7 @@ def _kind(message: str) -> str:
 
 
 _INSTABILITY_KINDS = tuple(_kind(mujoco.mju_warningText(w, 0)) for w in INSTABILITY_WARNINGS)
-"""How the texts of :data:`INSTABILITY_WARNINGS` begin (MuJoCo appends the time)."""
+"""How the texts of :data:`INSTABILITY_WARNINGS` begin, numbers left out (MuJoCo appends the time)."""
 
 _warned: set[str] = set()
 """The kinds of MuJoCo warning this process has logged at WARNING level (see :func:`_log_warning`)."""
@@ -51,21 +52,25 @@ _warned_lock = threading.Lock()
 
 
 def _log_warning(message: str) -> None:
-    """Log a MuJoCo warning: the first of its kind in this process (:func:`_kind`) at WARNING level, an
-    instability with what it means for the trial, its repeats at DEBUG."""
-    kind = _kind(message)
+    """Log a MuJoCo warning: the first of its kind in this process at WARNING level, its repeats at DEBUG. Every
+    instability (:data:`INSTABILITY_WARNINGS`; one often raises several at once) is one kind, said with what it
+    means for the trial; another warning's kind is its text without its numbers (:func:`_kind`)."""
+    text = message.strip()
+    instability = _kind(text).startswith(_INSTABILITY_KINDS)
+    kind = "instability" if instability else _kind(text)
     with _warned_lock:
         first = kind not in _warned
         _warned.add(kind)
     if not first:
-        log.debug("MuJoCo: %s", message.strip())
-    elif kind.startswith(_INSTABILITY_KINDS):
+        log.debug("MuJoCo: %s", text)
+    elif instability:
         log.warning(
-            "MuJoCo: %s (the trial fails, and its sim_error names the warning; repeats are logged at DEBUG level)",
-            message.strip(),
+            "MuJoCo: %s (the trial fails, and its sim_error names the warning; further instability warnings are "
+            "logged at DEBUG level)",
+            text,
         )
     else:
-        log.warning("MuJoCo: %s (repeats are logged at DEBUG level)", message.strip())
+        log.warning("MuJoCo: %s (repeats are logged at DEBUG level)", text)
 
 
 def route_warnings() -> None:
