@@ -11,9 +11,11 @@ import contextlib
 import logging
 import multiprocessing
 import sys
+import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
-from logging.handlers import QueueHandler, QueueListener
+from logging.handlers import QueueHandler
+from queue import Empty
 from typing import Any, TextIO
 
 LOGGER = "grasprefine"
@@ -85,23 +87,42 @@ def forward_to(queue: Any) -> None:
     library.propagate = False
 
 
-class _Relog(logging.Handler):
-    """Logs a record received from a worker again here, through its own logger's handlers."""
-
-    def emit(self, record: logging.LogRecord) -> None:
-        logging.getLogger(record.name).handle(record)
+RELAY_POLL_S = 0.1
+"""How often the relay of :func:`received_from` looks whether its block has ended, seconds."""
+RELAY_JOIN_S = 5.0
+"""How long the end of the block waits for the relay to hand on the last records, seconds (it stops sooner
+when the queue is empty; the wait is bounded so that a worker killed mid-write cannot hang the caller)."""
 
 
 @contextlib.contextmanager
 def received_from(queue: Any) -> Iterator[None]:
     """While the block runs, log the records that workers hand to ``queue`` (:func:`forward_to`) as if they
-    were logged in this process: under their loggers, through this process's handlers (so above its bars)."""
-    listener = QueueListener(queue, _Relog())
-    listener.start()
+    were logged in this process: under their loggers, through this process's handlers (so above its bars).
+
+    A thread relays them; it only reads the queue (no sentinel is written to stop it), so a worker that died
+    holding the queue's write lock cannot block the end of the block.
+    """
+    ended = threading.Event()
+
+    def relay() -> None:
+        while True:
+            try:
+                record = queue.get(timeout=RELAY_POLL_S)
+            except Empty:
+                if ended.is_set():
+                    return
+                continue
+            except (EOFError, OSError):  # the queue closed under it
+                return
+            logging.getLogger(record.name).handle(record)
+
+    thread = threading.Thread(target=relay, name="grasprefine-log-relay", daemon=True)
+    thread.start()
     try:
         yield
     finally:
-        listener.stop()
+        ended.set()
+        thread.join(RELAY_JOIN_S)
 
 
 def _start_worker(queue: Any, initializer: Callable[..., None] | None, initargs: tuple[Any, ...]) -> None:
