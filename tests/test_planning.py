@@ -254,7 +254,7 @@ def test_the_network_method_needs_a_model_of_robust_success(box_capture):
 def test_the_network_method_plans_with_the_shipped_realistic_model_silently(box_capture):
     from grasprefine.planning import PlanConfig, plan_capture
 
-    sim, _ = box_capture
+    sim, folder = box_capture
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the realistic world's own model: no mismatch to warn about
         plan = plan_capture(overhead_capture(sim), PlanConfig(method="network", top=2))
@@ -262,6 +262,11 @@ def test_the_network_method_plans_with_the_shipped_realistic_model_silently(box_
     assert all(
         g.judged_by.startswith("network (shipped; trained in the realistic world for robust") for g in plan.grasps
     )
+    # Its candidates are the labeller's on the capture (as `label --depth` finds them), whatever `top` is.
+    files = ["--depth", str(folder / "depth.npy"), "--camera", str(folder / "camera.json")]
+    labelled = CliRunner().invoke(app, ["label", *files, "--json", "--out", str(folder / "labelled")])
+    assert plan.candidates == len(json.loads(labelled.output)["candidates"]) >= 2  # more than top=1 below
+    assert plan_capture(overhead_capture(sim), PlanConfig(method="network", top=1)).candidates == plan.candidates
 
 
 def test_network_first_plans_with_the_network_where_it_can_judge_the_capture(box_capture):

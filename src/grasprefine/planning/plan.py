@@ -25,7 +25,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import trimesh
@@ -230,7 +230,8 @@ class Plan:
         method: the method asked for (a name of :data:`METHODS`); each grasp's ``judged_by`` says what judged it.
         world: the world they were judged in.
         grasps: best first (robust successes first, then by p).
-        candidates: labeller candidates found on the image judged (the reconstruction's, or the capture).
+        candidates: the labeller's candidates on the image it ran on: the reconstruction's overhead image under
+            ``reconstruct``, the capture under ``network`` and ``both``; a grasp's ``source`` numbers them.
         reconstruction: the solid's figures (None for ``network``): ``height_m``, ``footprint_cm2``,
             ``volume_cm3``, ``mass_kg``, ``friction``, ``given`` (which of those two the user gave; the others are
             assumed), ``pieces``, ``mesh`` (its file).
@@ -448,11 +449,15 @@ def reconstructed(
 
 
 def judge_on_reconstruction(
-    inputs: PlanInputs, solid: Reconstructed, proposals: list[tuple[GraspRect, str]], seconds: dict[str, float]
+    inputs: PlanInputs,
+    solid: Reconstructed,
+    proposals: list[tuple[GraspRect, str]],
+    candidates: int,
+    seconds: dict[str, float],
 ) -> Plan:
     """Judge ``proposals`` (rectangles in the solid's overhead image, with where each came from) by robust
     estimates in their order until ``top`` are robust successes, refine the best when none is, and hand the
-    best ``top`` back in the capture's frames."""
+    best ``top`` back in the capture's frames; ``candidates``: the labeller's candidates they came from."""
     config, sim, rec = inputs.config, solid.sim, solid.reconstruction
     objective = make_objective("robust", config.robust)
     inputs.say(f"judging up to {len(proposals)} grasps on the reconstruction")
@@ -505,7 +510,7 @@ def judge_on_reconstruction(
         config.method,
         world,
         tuple(grasps),
-        len(proposals),
+        candidates,
         figures,
         assumptions(config),
         seconds,
@@ -526,7 +531,7 @@ def plan_with_reconstruction(inputs: PlanInputs) -> Plan:
     if not labels.candidates:
         raise PlanError(f"the labeller finds no candidate on the reconstruction ({labels.reason})")
     proposals = [(c.rect, f"candidate {i}") for i, c in enumerate(labels.candidates)]
-    plan = judge_on_reconstruction(inputs, solid, proposals, seconds)
+    plan = judge_on_reconstruction(inputs, solid, proposals, len(labels.candidates), seconds)
     seconds["total"] = time.perf_counter() - started
     return plan
 
@@ -539,11 +544,11 @@ def plan_with_both(inputs: PlanInputs) -> Plan:
         CaptureError, PlanError: as :func:`plan_with_network` and :func:`plan_with_reconstruction`.
     """
     started, seconds = time.perf_counter(), {}
-    proposed, segmentation = network_proposals(inputs, inputs.config.network.verified)
+    proposed = network_proposals(inputs, inputs.config.network.verified)
     seconds["network"] = time.perf_counter() - started
-    solid = reconstructed(inputs, seconds, segmentation)
-    proposals = [(sim_rect(grasp.camera, solid, lift), grasp.source) for grasp, lift in proposed]
-    plan = judge_on_reconstruction(inputs, solid, proposals, seconds)
+    solid = reconstructed(inputs, seconds, proposed.segmentation)
+    proposals = [(sim_rect(grasp.camera, solid, lift), grasp.source) for grasp, lift in proposed.grasps]
+    plan = judge_on_reconstruction(inputs, solid, proposals, proposed.candidates, seconds)
     seconds["total"] = time.perf_counter() - started
     return plan
 
@@ -581,9 +586,24 @@ def network_model(config: PlanConfig, world: str) -> SavedModel:
     return model
 
 
-def network_proposals(inputs: PlanInputs, count: int) -> tuple[list[tuple[PlannedGrasp, float]], Segmentation]:
-    """The network's ``count`` best distinct grasps on the capture (:mod:`.network`), best first, each with the
-    height of the surface its jaws close on above its fingertips, metres; and the capture's segmentation.
+class NetworkProposals(NamedTuple):
+    """What :func:`network_proposals` found on a capture.
+
+    Attributes:
+        grasps: the network's best distinct grasps, best first, each with the height of the surface its jaws
+            close on above its fingertips, metres.
+        segmentation: the capture's.
+        candidates: the labeller's candidates on the capture that the search started from.
+    """
+
+    grasps: list[tuple[PlannedGrasp, float]]
+    segmentation: Segmentation
+    candidates: int
+
+
+def network_proposals(inputs: PlanInputs, count: int) -> NetworkProposals:
+    """The network's ``count`` best distinct grasps on the capture (:mod:`.network`), with the capture's
+    segmentation and the labeller's candidates they came from.
 
     Raises:
         CaptureError: no object stands above the table in the capture; NotOverheadError: it is not seen from above.
@@ -615,7 +635,7 @@ def network_proposals(inputs: PlanInputs, count: int) -> tuple[list[tuple[Planne
         robot = None if inputs.extrinsics is None else camera_pose.transformed(inputs.extrinsics)
         source = f"network search from candidate {origin}"
         grasps.append((PlannedGrasp(rect, camera_pose, robot, probability, None, 0, None, judged, source), lift))
-    return grasps, segmentation
+    return NetworkProposals(grasps, segmentation, len(labels.candidates))
 
 
 def plan_with_network(inputs: PlanInputs) -> Plan:
@@ -625,12 +645,12 @@ def plan_with_network(inputs: PlanInputs) -> Plan:
         CaptureError, PlanError: as :func:`network_proposals`.
     """
     started = time.perf_counter()
-    proposed, _ = network_proposals(inputs, inputs.config.top)
-    grasps = [grasp for grasp, _ in proposed]
+    proposed = network_proposals(inputs, inputs.config.top)
+    grasps = tuple(grasp for grasp, _ in proposed.grasps)
     seconds = {"total": time.perf_counter() - started}
     assumed = ("p is the network's prediction from the capture's crop, not a simulated estimate",)
     config = inputs.config
-    return Plan(config.method, inputs.sim_config.world, tuple(grasps), len(grasps), None, assumed, seconds)
+    return Plan(config.method, inputs.sim_config.world, grasps, proposed.candidates, None, assumed, seconds)
 
 
 def plan_network_first(inputs: PlanInputs) -> Plan:
