@@ -269,6 +269,27 @@ def test_a_bad_refiner_setting_is_one_line_before_anything_is_loaded(settings, m
         assert len(lines) == 1 and lines[0].startswith("error: --refiner-setting") and message in lines[0], lines
 
 
+@pytest.mark.parametrize(
+    ("world", "budget", "message"),
+    [
+        ("realistic", "50", "--budget 50: the robust objective needs at least 100 uncertainty samples"),
+        ("paper", "2", "--budget 2: the paper objective needs at least 3 trials"),
+    ],
+)
+def test_a_budget_below_one_grasps_cost_is_one_line_before_anything_is_loaded(world, budget, message, monkeypatch):
+    import grasprefine.cli.grasps
+
+    def not_loaded(*args, **kwargs):
+        raise AssertionError("the object was loaded")
+
+    monkeypatch.setattr(grasprefine.cli.grasps, "make_engine", not_loaded)
+    refine = ["refine", "box:0.05x0.05x0.05", "--rect", "320", "240", "0", "70", "--world", world]
+    result = runner.invoke(app, [*refine, "--budget", budget])
+    assert result.exit_code == 2
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: {message}"), lines
+
+
 def test_an_unknown_refiner_is_one_line_before_anything_is_loaded():
     refine = ["refine", "box:0.05x0.05x0.05", "--rect", "320", "240", "0", "70"]
     for command in (refine, ["plan", "--depth", "d.png", "--camera", "c.json"]):

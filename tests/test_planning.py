@@ -195,6 +195,12 @@ def test_plan_returns_grasps_that_hold_the_true_object(box_capture):
         ("--method", "magic", "--method 'magic': choose one of reconstruct, network, network-first, both"),
         ("--extrinsics", "{folder}/missing.json", "{folder}/missing.json: no such extrinsics file"),
         ("--depth", "{folder}/table.npy", "{folder}/table.npy: no object stands above the table plane"),
+        (
+            "--budget",
+            "50",
+            "budget must be 0 (no refinement) or at least 100 (what one new grasp's estimate and its confirmation "
+            "may cost), got 50",
+        ),
     ],
 )
 def test_plan_bad_input_is_one_line_and_status_2(box_capture, option, value, message):
@@ -397,8 +403,37 @@ def test_a_plan_whose_candidates_all_fail_refines_the_best_and_records_the_refin
     refinement = plan.to_dict()["refinement"]
     assert refinement["refiner"] == "cem" and refinement["settings"] == dataclasses.asdict(settings)
     assert 0 < refinement["trials_used"] <= 8 and refinement["centre_trials_used"] == 0
-    refined = [g for g in plan.grasps if g.source.startswith("refined by cem from ")]
-    assert refined == list(plan.grasps[:1]) and refined[0].samples == 4  # the verification's fresh samples rank first
-    assert refinement["verified_success"] == (refined[0].p >= cheap.target_p)
+    # The start is a robust success once estimated for the refiner (the candidates' failures were forced), so
+    # its search stops there: the candidate comes back as verified on the fresh samples, not as "refined".
+    verified = [g for g in plan.grasps if g.source.endswith(", verified on fresh samples (cem found no better grasp)")]
+    assert verified == list(plan.grasps[:1]) and verified[0].samples == 4  # the fresh samples rank first
+    assert refinement["verified_success"] == (verified[0].p >= cheap.target_p)
     with pytest.raises(ValueError, match="refiner 'dqn' takes a DQNConfig, got CEMConfig"):
         PlanConfig(refiner="dqn", refiner_config=settings)
+
+
+def test_a_refinement_that_moves_the_grasp_adds_it_as_refined_beside_the_candidate(box_capture, monkeypatch):
+    from grasprefine.objectives.robust import RobustConfig
+    from grasprefine.planning import PlanConfig, plan_capture
+    from grasprefine.planning import plan as planning
+    from grasprefine.sim import SimConfig
+
+    judged = planning.estimate_robust
+    monkeypatch.setattr(planning, "estimate_robust", lambda *a, **k: dataclasses.replace(judged(*a, **k), trials=()))
+    cheap = RobustConfig(max_samples=4, min_samples=2, batch=2, verify_samples=4, centre_budget=0, confirm=False)
+    searched = planning.run_refiner
+
+    def moves_two_pixels(refiner, session, seed):  # the search's own result, its best grasp 2 px aside
+        result = searched(refiner, session, seed=seed)
+        moved = dataclasses.replace(result.start, x=result.start.x + 2.0)
+        verification = judged(session.simulator, moved, cheap, 99, workers=1)
+        return dataclasses.replace(result, best=moved, verification=verification)
+
+    monkeypatch.setattr(planning, "run_refiner", moves_two_pixels)
+    sim, _ = box_capture
+    plan = plan_capture(overhead_capture(sim), PlanConfig(top=3, budget=8, robust=cheap), SimConfig(world="paper"))
+    sources = [g.source for g in plan.grasps]
+    refined = [g for g in plan.grasps if g.source.startswith("refined by cem from candidate ")]
+    assert len(refined) == 1 and refined[0].samples == 4, sources
+    assert not any("verified on fresh samples" in source for source in sources)
+    assert any(source.startswith("candidate ") for source in sources)  # the candidate it started from stays

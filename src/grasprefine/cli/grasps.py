@@ -376,6 +376,11 @@ def refine(
     judged_by = objective_of(objective, trials, stop_score)
     refiner = judged_by.default_refiners[0] if refiner is None else refiner
     settings = refiner_config(refiner, refiner_setting)  # checked before the object is loaded
+    if budget is not None and budget < judged_by.min_budget:
+        fail(
+            f"--budget {budget}: the {objective} objective needs at least {judged_by.min_budget} "
+            f"{judged_by.budget_unit} (what one new grasp may cost)"
+        )
     sim = make_engine(obj, simulation)
     start = GraspRect(*rect)
     budget = budget_or_default(judged_by, budget)

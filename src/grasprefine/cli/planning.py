@@ -55,7 +55,9 @@ def plan(
     ] = None,
     budget: Annotated[
         int | None,
-        typer.Option(min=0, help=f"Uncertainty samples the refiner may simulate (default {PlanConfig.budget})."),
+        typer.Option(
+            min=0, help=f"Uncertainty samples the refiner may simulate (default {PlanConfig.budget}; 0: no refinement)."
+        ),
     ] = None,
     refiner_setting: RefinerSettingOpt = None,
     top: Annotated[int, typer.Option(min=1, help="Grasps to return, best first.")] = PlanConfig.top,
@@ -112,10 +114,7 @@ def plan(
     for option, value in (("--mass-kg", mass_kg), ("--friction", friction)):
         if value is not None and not value > 0:
             fail(f"{option} {value:g}: must be positive")
-    capture = load_capture(depth, camera)
-    transform = None if extrinsics is None else load_extrinsics(extrinsics)
-    picture = _picture(capture, rgb)  # checked before minutes of planning
-    config = PlanConfig(
+    config = PlanConfig(  # refuses a budget too small for one grasp, before the capture is read
         method=method,
         refiner=refiner,
         refiner_config=settings,
@@ -126,6 +125,9 @@ def plan(
         friction=friction,
         model_path=model,
     )
+    capture = load_capture(depth, camera)
+    transform = None if extrinsics is None else load_extrinsics(extrinsics)
+    picture = _picture(capture, rgb)  # checked before minutes of planning
     simulation = sim_config("auto", world, gripper=gripper, grip_force=grip_force)
     progress = None if as_json else (lambda stage: typer.echo(f"… {stage}", err=True))
     result = plan_capture(capture, config, simulation, transform, progress=progress)

@@ -86,7 +86,8 @@ class PlanConfig:
         refiner: the refiner that improves the best candidate when it is not a robust success.
         refiner_config: its settings, an instance of its config class (e.g. ``CEMConfig``); None: its defaults.
         budget: uncertainty samples the refiner's search may simulate (the objective's centre phase, after a
-            refiner that has it, and the fresh verification come on top).
+            refiner that has it, and the fresh verification come on top); 0: no refinement, else at least the
+            robust objective's ``min_budget`` (100 by default).
         mass_kg: the object's mass when the user knows it (weighed), kilograms; None: the world's default
             density times the reconstruction's volume (which the filled hidden side overestimates).
         friction: the object's sliding friction when known; None: the world's default material's.
@@ -131,6 +132,12 @@ class PlanConfig:
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, got {value}")
+        least = make_objective("robust", self.robust).min_budget
+        if 0 < self.budget < least:
+            raise ValueError(
+                f"budget must be 0 (no refinement) or at least {least} (what one new grasp's estimate and its "
+                f"confirmation may cost), got {self.budget}"
+            )
 
 
 @dataclass(frozen=True)
@@ -485,7 +492,13 @@ def judge_on_reconstruction(
             "centre_trials_used": result.centre_trials_used,
             "verified_success": result.verified_success,
         }
-        if result.verification is not None:
+        if result.verification is not None and result.best == result.start:  # nothing better found in the budget
+            found[0] = (
+                result.verification,
+                f"{best_source}, verified on fresh samples ({config.refiner} found no better grasp)",
+            )
+            found.sort(key=lambda pair: _rank(pair[0]), reverse=True)
+        elif result.verification is not None:
             found.insert(0, (result.verification, f"refined by {config.refiner} from {best_source}"))
             found.sort(key=lambda pair: _rank(pair[0]), reverse=True)
     grasps = []
