@@ -426,6 +426,16 @@ def test_without_out_each_world_and_engine_gets_its_own_folder(tmp_path, monkeyp
     assert default_folder("evaluate", in_pybullet, "box") == Path("runs/evaluate/paper-pybullet/box")
 
 
+def test_output_into_a_closed_pipe_ends_quietly_and_is_no_bad_input(tmp_path):
+    """As `grasprefine label … | head -1` once the reader has gone: status 1 and no `error:` line (2 means bad
+    input)."""
+    command = [sys.executable, "-m", "grasprefine", "label", "box:0.04x0.04x0.04", "--out", str(tmp_path)]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    process.stdout.close()  # the reader is gone before anything is written
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 1 and b"error:" not in err, err.decode()
+
+
 def test_label_of_a_capture_matches_the_rendered_object(tmp_path):
     """A render's depth as a 16-bit millimetre PNG with its camera.json labels like the object itself, and each
     candidate gets its place in the camera frame: on top of the 3 cm bar, 0.67 m from the camera."""

@@ -226,6 +226,8 @@ def command(function: Callable[..., None]) -> Callable[..., None]:
             function(*args, **kwargs)
         except (typer.Exit, typer.Abort):
             raise
+        except BrokenPipeError:  # the output's reader went away (``| head``): no bad input; typer's command line
+            raise  # ends it quietly, with exit status 1
         except (GraspRefineError, ValueError, OSError, RuntimeError) as error:
             fail(error)
 
