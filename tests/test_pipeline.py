@@ -6,6 +6,7 @@ import dataclasses
 import importlib.util
 import json
 import os
+import re
 import signal
 import sqlite3
 import subprocess
@@ -244,8 +245,15 @@ def test_a_bad_setting_is_one_error_naming_it(tmp_path, case):
     text, message = BAD_SETTINGS[case]
     path = tmp_path / "run.toml"
     path.write_text(text)
-    with pytest.raises(ValueError, match=message):
-        load_config(path)
+    with pytest.raises(ValueError, match=f"^{re.escape(str(path))}: {message.removeprefix('^')}"):
+        load_config(path)  # the file named first: its own settings are refused
+
+
+def test_an_option_the_config_file_does_not_cause_is_not_blamed_on_it(tmp_path):
+    path = tmp_path / "run.toml"
+    path.write_text("objects = 3\n")
+    with pytest.raises(ValueError, match=r"^unknown refiner\(s\) ppo"):
+        load_config(path, refiners=("ppo",))
 
 
 def test_wilson_interval():

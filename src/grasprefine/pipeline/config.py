@@ -342,8 +342,8 @@ def _reads_as(value: Any, hint: type) -> bool:
 
 def load_config(path: Path | None, **overrides: Any) -> RunConfig:
     """A run configuration from a TOML file (optional) with command-line ``overrides`` on top (None: unset);
-    what neither sets is :class:`RunConfig`'s default."""
-    return run_config(_file_and_overrides(path, overrides))
+    what neither sets is :class:`RunConfig`'s default. An error the file's own settings cause names the file."""
+    return _named_by_file(path, _file_and_overrides(path, overrides))
 
 
 def command_config(path: Path | None, world: str | None = None, **overrides: Any) -> RunConfig:
@@ -353,12 +353,27 @@ def command_config(path: Path | None, world: str | None = None, **overrides: Any
     values = _renamed(_file_and_overrides(path, overrides))
     sim = values.get("sim", {})
     if not isinstance(sim, dict):
-        return run_config(values)  # the error names the setting
+        return _named_by_file(path, values)  # the error names the setting
     chosen = world or sim.get("world", COMMAND_WORLD)
     values["sim"] = sim | {"world": chosen}
     if "objective" not in values and isinstance(chosen, str) and chosen in WORLDS:  # else RunConfig names it
         values["objective"] = WORLDS[chosen].objective
-    return run_config(values)
+    return _named_by_file(path, values)
+
+
+def _named_by_file(path: Path | None, values: dict[str, Any]) -> RunConfig:
+    """:func:`run_config` of ``values``; its error prefixed with ``path`` where the file's settings alone are
+    refused too (an error of the command line's options is not the file's)."""
+    try:
+        return run_config(values)
+    except ValueError as error:
+        if path is None:
+            raise
+        try:
+            run_config(_file_and_overrides(path, {}))
+        except ValueError:
+            raise ValueError(f"{path}: {error}") from error
+        raise
 
 
 def _file_and_overrides(path: Path | None, overrides: dict[str, Any]) -> dict[str, Any]:
