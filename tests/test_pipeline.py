@@ -220,7 +220,10 @@ def test_config_from_toml_with_overrides(tmp_path):
 
 
 BAD_SETTINGS = {
-    "unknown key": ("[sim.gripper]\ngrip_strength = 1\n", r"^unknown setting\(s\) sim\.gripper\.grip_strength$"),
+    "unknown key": (
+        "[sim.gripper]\ngrip_strength = 1\n",
+        r"^unknown setting\(s\) sim\.gripper\.grip_strength \(\[sim\.gripper\] takes closing_speed, .*grip_force, ",
+    ),
     "refused value": ("[robust]\ntarget_p = 2\n", r"^robust\.target_p must be in \(0, 1\], got 2\.0$"),
     "string for an integer": (
         '[learned]\ntorch_threads = "two"\n',

@@ -281,7 +281,8 @@ def build(cls: type, values: dict[str, Any], where: str = "") -> Any:
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(values) - names)
     if unknown:
-        raise ValueError(f"unknown setting(s) {', '.join(where + k for k in unknown)}")
+        known = f" ([{where.removesuffix('.')}] takes {', '.join(sorted(names))})" if where else ""
+        raise ValueError(f"unknown setting(s) {', '.join(where + k for k in unknown)}{known}")
     kwargs = {key: _setting(value, hints[key], where + key) for key, value in values.items()}
     try:
         return cls(**kwargs)
