@@ -118,6 +118,8 @@ def test_concave_mesh_is_decomposed_and_cached(tmp_path, capsys):
     assert len(first.pieces) >= 2 and len(cached) == 1
     announced = capsys.readouterr().err
     assert str(path) in announced and "convex decomposition" in announced and str(tmp_path / "cache") in announced
+    assert "\r" not in announced and announced.count("\n") == 2  # off a terminal: its start and its end
+    assert announced.splitlines()[1].endswith(" s") and ": done in " in announced.splitlines()[1]
     second = load_object(str(path), config)
     assert capsys.readouterr().err == ""  # a cached decomposition is silent
     assert all(np.array_equal(a, b) for a, b in zip(first.pieces, second.pieces, strict=True))
