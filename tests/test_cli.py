@@ -51,6 +51,16 @@ def test_grasp_accepts_negative_angles_and_trials_option():
     )
     assert result.exit_code == 0, result.output
     assert "trial 1" in result.output and "trial 2" not in result.output
+    assert result.output.startswith("box:0.04x0.04x0.04 (paper world) rect (320.0, 240.0, -30.0, 80.0)")
+    assert "\n  2 trials: " in result.output
+
+
+def test_grasp_says_which_arm_holds_the_gripper_and_counts_one_trial_as_one():
+    one = ["grasp", "--world", "paper", "box:0.04x0.04x0.04", "--rect", "320", "240", "0", "70", "--trials", "1"]
+    result = runner.invoke(app, [*one, "--robot", "ur5"])
+    assert result.exit_code == 0, result.output
+    assert result.output.startswith("box:0.04x0.04x0.04 (paper world, ur5 arm) rect ")
+    assert "\n  1 trial: " in result.output
 
 
 def test_grasp_video(tmp_path):

@@ -145,7 +145,8 @@ def grasp(
 
     def lines() -> list[str]:
         text = [
-            f"{obj} ({simulation.world} world) rect {tuple(round(v, 2) for v in grasp_rect.as_tuple())}: opening "
+            f"{obj} ({simulation.world} world{'' if simulation.robot == 'floating' else f', {simulation.robot} arm'}) "
+            f"rect {tuple(round(v, 2) for v in grasp_rect.as_tuple())}: opening "
             f"{result.world.opening * 1000:.1f} mm" + (" (clipped)" if result.world.clipped else "")
         ]
         for index, trial in enumerate(result.trials):
@@ -155,7 +156,8 @@ def grasp(
                 + (f"  sim error: {trial.sim_error}" if trial.sim_error else "")
             )
         text.append(
-            f"  {len(result.trials)} trials: {'success' if result.success else 'failure'} (all must hold), "
+            f"  {len(result.trials)} trial{'s' * (len(result.trials) != 1)}: "
+            f"{'success' if result.success else 'failure'} (all must hold), "
             f"mean score {result.score:+.4f}" + (f"; video: {video}" if video else "")
         )
         if estimate is not None:
