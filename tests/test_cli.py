@@ -446,6 +446,23 @@ def test_output_into_a_closed_pipe_ends_quietly_and_is_no_bad_input(tmp_path):
     assert process.returncode == 1 and b"error:" not in err, err.decode()
 
 
+@pytest.mark.parametrize("stdout_closed", [True, False])
+def test_a_broken_pipe_is_quiet_only_where_it_is_the_output_s(stdout_closed, monkeypatch):
+    import grasprefine.cli.common
+    import grasprefine.cli.grasps
+
+    def broken(*args, **kwargs):
+        raise BrokenPipeError(32, "Broken pipe")
+
+    monkeypatch.setattr(grasprefine.cli.grasps, "make_engine", broken)
+    monkeypatch.setattr(grasprefine.cli.common, "stdout_has_no_reader", lambda: stdout_closed)
+    result = runner.invoke(app, ["label", "box:0.04x0.04x0.04"])
+    if stdout_closed:
+        assert result.exit_code == 1 and "error:" not in result.output
+    else:  # another pipe (a worker's, a socket): an error like any other
+        assert result.exit_code == 2 and result.output.strip() == "error: [Errno 32] Broken pipe"
+
+
 def test_label_of_a_capture_matches_the_rendered_object(tmp_path):
     """A render's depth as a 16-bit millimetre PNG with its camera.json labels like the object itself, and each
     candidate gets its place in the camera frame: on top of the 3 cm bar, 0.67 m from the camera."""

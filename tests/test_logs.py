@@ -7,7 +7,9 @@ import io
 import logging
 import os
 import re
+import time
 
+import pytest
 from tqdm import tqdm
 
 from grasprefine import _mujoco
@@ -68,3 +70,12 @@ def test_a_spawned_workers_warnings_are_logged_in_the_process_that_started_it(ca
     received = [r for r in caplog.records if r.name == "grasprefine.mujoco"]
     assert len(received) == 1 and received[0].process != os.getpid()
     assert received[0].getMessage().startswith("MuJoCo: Nan, Inf or huge value in QACC at DOF 4.")
+
+
+def test_a_pool_left_early_cancels_the_jobs_it_has_not_started():
+    with pytest.raises(RuntimeError, match="the caller stopped"), spawn_pool(1) as pool:
+        futures = [pool.submit(time.sleep, 0.1) for _ in range(8)]
+        futures[0].result()
+        raise RuntimeError("the caller stopped")  # as a closed generator or a failed store would
+    assert futures[0].done() and not futures[0].cancelled()
+    assert futures[-1].cancelled()  # never run, where a plain pool's exit would have run them all

@@ -253,10 +253,19 @@ def test_a_bad_setting_is_one_error_naming_it(tmp_path, case):
 
 
 def test_an_option_the_config_file_does_not_cause_is_not_blamed_on_it(tmp_path):
+    from grasprefine.pipeline import command_config
+
     path = tmp_path / "run.toml"
     path.write_text("objects = 3\n")
     with pytest.raises(ValueError, match=r"^unknown refiner\(s\) ppo"):
         load_config(path, refiners=("ppo",))
+    path.write_text("trials = 0\n")  # refused too, but not for what the command line gets wrong
+    with pytest.raises(ValueError, match=r"^unknown refiner\(s\) ppo"):
+        load_config(path, refiners=("ppo",), trials=3)
+    path.write_text("budget = 50\n")  # too small for the robust objective of the command's default world
+    with pytest.raises(ValueError, match=rf"^{re.escape(str(path))}: the robust objective needs budget ≥ 100"):
+        command_config(path)
+    assert command_config(path, world="paper").budget == 50  # the paper world's objective takes it
 
 
 def test_wilson_interval():

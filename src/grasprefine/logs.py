@@ -100,7 +100,8 @@ def received_from(queue: Any) -> Iterator[None]:
     were logged in this process: under their loggers, through this process's handlers (so above its bars).
 
     A thread relays them; it only reads the queue (no sentinel is written to stop it), so a worker that died
-    holding the queue's write lock cannot block the end of the block.
+    holding the queue's write lock cannot block the end of the block, which waits at most
+    :data:`RELAY_JOIN_S` for it (records still on their way then are written after the block, or lost at exit).
     """
     ended = threading.Event()
 
@@ -112,9 +113,12 @@ def received_from(queue: Any) -> Iterator[None]:
                 if ended.is_set():
                     return
                 continue
-            except (EOFError, OSError):  # the queue closed under it
+            except Exception:  # the queue closed or broke under it (a worker killed mid-write): stop relaying
                 return
-            logging.getLogger(record.name).handle(record)
+            try:
+                logging.getLogger(record.name).handle(record)
+            except Exception:  # a handler's failure loses that record, never the relay
+                continue
 
     thread = threading.Thread(target=relay, name="grasprefine-log-relay", daemon=True)
     thread.start()
@@ -137,7 +141,9 @@ def spawn_pool(
 ) -> Iterator[ProcessPoolExecutor]:
     """A pool of ``workers`` fresh processes (``spawn``, not ``fork``: this process may hold a GL context, which
     forked children can deadlock on) whose log records are logged in this process (:func:`received_from`);
-    ``initializer(*initargs)`` runs in each worker after that is arranged."""
+    ``initializer(*initargs)`` runs in each worker after that is arranged (a module-level function: it is
+    pickled). Where the block ends early (an error, a closed generator, Ctrl-C), the jobs not yet started are
+    cancelled rather than run."""
     context = multiprocessing.get_context("spawn")
     queue = context.Queue()
     with (
@@ -146,7 +152,11 @@ def spawn_pool(
             workers, mp_context=context, initializer=_start_worker, initargs=(queue, initializer, initargs)
         ) as pool,
     ):
-        yield pool
+        try:
+            yield pool
+        except BaseException:
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
 
 
 __all__ = ["LOGGER", "above_bars", "forward_to", "received_from", "spawn_pool"]

@@ -11,6 +11,7 @@ import dataclasses
 import functools
 import inspect
 import json
+import select
 import sys
 import tomllib
 from collections.abc import Callable, Iterator, Sequence
@@ -182,6 +183,18 @@ def fail(error: Exception | str) -> NoReturn:
     raise typer.Exit(code=2)
 
 
+def stdout_has_no_reader() -> bool:
+    """Whether standard output is a pipe whose reader has gone (``| head`` after its lines); True where that
+    cannot be told (no file descriptor, as under a test's runner, or no ``poll``)."""
+    try:
+        descriptor = sys.stdout.fileno()
+        poller = select.poll()
+    except (AttributeError, OSError, ValueError):
+        return True
+    poller.register(descriptor, select.POLLOUT)
+    return any(events & (select.POLLERR | select.POLLHUP) for _, events in poller.poll(0))
+
+
 def stderr_is_terminal() -> bool:
     """Whether stderr is a terminal: progress bars are drawn only there (a log file gets no bar)."""
     return sys.stderr.isatty()
@@ -226,8 +239,10 @@ def command(function: Callable[..., None]) -> Callable[..., None]:
             function(*args, **kwargs)
         except (typer.Exit, typer.Abort):
             raise
-        except BrokenPipeError:  # the output's reader went away (``| head``): no bad input; typer's command line
-            raise  # ends it quietly, with exit status 1
+        except BrokenPipeError as error:
+            if not stdout_has_no_reader():  # another pipe broke: an error like any other
+                fail(error)
+            raise  # the output's reader went away (``| head``): typer's command line ends quietly, status 1
         except (GraspRefineError, ValueError, OSError, RuntimeError) as error:
             fail(error)
 

@@ -27,6 +27,7 @@ from grasprefine.cli.common import (
     sim_config,
 )
 from grasprefine.labeling.capture import Capture
+from grasprefine.objectives import make_objective
 from grasprefine.planning import METHODS, Plan, PlanConfig
 from grasprefine.sim.worlds import COMMAND_WORLD, WORLDS
 from grasprefine.viz import depth_to_rgb
@@ -56,7 +57,9 @@ def plan(
     budget: Annotated[
         int | None,
         typer.Option(
-            min=0, help=f"Uncertainty samples the refiner may simulate (default {PlanConfig.budget}; 0: no refinement)."
+            min=0,
+            help=f"Uncertainty samples the refiner may simulate (default {PlanConfig.budget}; 0: no refinement, "
+            f"else at least {make_objective('robust').min_budget}).",
         ),
     ] = None,
     refiner_setting: RefinerSettingOpt = None,
@@ -114,17 +117,20 @@ def plan(
     for option, value in (("--mass-kg", mass_kg), ("--friction", friction)):
         if value is not None and not value > 0:
             fail(f"{option} {value:g}: must be positive")
-    config = PlanConfig(  # refuses a budget too small for one grasp, before the capture is read
-        method=method,
-        refiner=refiner,
-        refiner_config=settings,
-        budget=budget,
-        top=top,
-        seed=seed,
-        mass_kg=mass_kg,
-        friction=friction,
-        model_path=model,
-    )
+    try:
+        config = PlanConfig(
+            method=method,
+            refiner=refiner,
+            refiner_config=settings,
+            budget=budget,
+            top=top,
+            seed=seed,
+            mass_kg=mass_kg,
+            friction=friction,
+            model_path=model,
+        )
+    except ValueError as error:  # a budget too small for one grasp, refused before the capture is read
+        fail(f"--{error}" if str(error).startswith("budget ") else error)
     capture = load_capture(depth, camera)
     transform = None if extrinsics is None else load_extrinsics(extrinsics)
     picture = _picture(capture, rgb)  # checked before minutes of planning

@@ -95,14 +95,14 @@ def decompose_cached(
 def _progress(description: str, tick_s: float = 0.5) -> Iterator[None]:
     """Show ``description`` with the elapsed time on stderr while the body runs (CoACD reports no progress); off a
     terminal (a log file), one line when it starts and one when it ends instead of a ticking line."""
-    from tqdm import tqdm
-
     if not sys.stderr.isatty():
         began = time.perf_counter()
         print(f"{description} …", file=sys.stderr, flush=True)
         yield
         print(f"{description}: done in {time.perf_counter() - began:.1f} s", file=sys.stderr, flush=True)
         return
+    from tqdm import tqdm
+
     bar = tqdm(desc=description, bar_format="{desc}: {elapsed}", file=sys.stderr, mininterval=tick_s)
     done = threading.Event()
 

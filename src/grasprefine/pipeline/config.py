@@ -25,6 +25,7 @@ import dataclasses
 import tomllib
 import types
 import typing
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
@@ -344,37 +345,56 @@ def _reads_as(value: Any, hint: type) -> bool:
 def load_config(path: Path | None, **overrides: Any) -> RunConfig:
     """A run configuration from a TOML file (optional) with command-line ``overrides`` on top (None: unset);
     what neither sets is :class:`RunConfig`'s default. An error the file's own settings cause names the file."""
-    return _named_by_file(path, _file_and_overrides(path, overrides))
+    return _named_by_file(path, overrides, _as_given)
 
 
 def command_config(path: Path | None, world: str | None = None, **overrides: Any) -> RunConfig:
     """What ``grasprefine run`` runs: :func:`load_config`'s settings, in ``world`` when given, else in the file's
     ``[sim] world``, else in :data:`~grasprefine.sim.worlds.COMMAND_WORLD`; judged by the objective that the
     ``overrides`` or the file name, else by the world's own (:attr:`~grasprefine.sim.worlds.World.objective`)."""
-    values = _renamed(_file_and_overrides(path, overrides))
+    return _named_by_file(path, overrides, lambda values: _in_world(values, world))
+
+
+def _as_given(values: dict[str, Any]) -> dict[str, Any]:
+    return values
+
+
+def _in_world(values: dict[str, Any], world: str | None) -> dict[str, Any]:
+    """``values`` in ``world``, the file's or the command's default one, judged by its objective unless they
+    name one (:func:`command_config`)."""
+    values = _renamed(values)
     sim = values.get("sim", {})
     if not isinstance(sim, dict):
-        return _named_by_file(path, values)  # the error names the setting
+        return values  # RunConfig's error names the setting
     chosen = world or sim.get("world", COMMAND_WORLD)
     values["sim"] = sim | {"world": chosen}
     if "objective" not in values and isinstance(chosen, str) and chosen in WORLDS:  # else RunConfig names it
         values["objective"] = WORLDS[chosen].objective
-    return _named_by_file(path, values)
+    return values
 
 
-def _named_by_file(path: Path | None, values: dict[str, Any]) -> RunConfig:
-    """:func:`run_config` of ``values``; its error prefixed with ``path`` where the file's settings alone are
-    refused too (an error of the command line's options is not the file's)."""
+def _named_by_file(
+    path: Path | None, overrides: dict[str, Any], complete: Callable[[dict[str, Any]], dict[str, Any]]
+) -> RunConfig:
+    """:func:`run_config` of the file's settings with ``overrides`` on top, both ``complete``-d; an error
+    prefixed with ``path`` where the file's settings alone (completed the same way) are refused with the same
+    message: an error of the command line's options is not the file's, nor one they would have hidden."""
+    values = _file_and_overrides(path, overrides)  # a file it cannot read: that error names the file
     try:
-        return run_config(values)
+        return run_config(complete(values))
     except ValueError as error:
-        if path is None:
-            raise
-        try:
-            run_config(_file_and_overrides(path, {}))
-        except ValueError:
+        if path is not None and _refusal(lambda: run_config(complete(_file_and_overrides(path, {})))) == str(error):
             raise ValueError(f"{path}: {error}") from error
         raise
+
+
+def _refusal(build_it: Callable[[], Any]) -> str | None:
+    """The message of the ValueError ``build_it`` raises, None where it raises none."""
+    try:
+        build_it()
+    except ValueError as error:
+        return str(error)
+    return None
 
 
 def _file_and_overrides(path: Path | None, overrides: dict[str, Any]) -> dict[str, Any]:

@@ -87,7 +87,8 @@ class PlanConfig:
         refiner_config: its settings, an instance of its config class (e.g. ``CEMConfig``); None: its defaults.
         budget: uncertainty samples the refiner's search may simulate (the objective's centre phase, after a
             refiner that has it, and the fresh verification come on top); 0: no refinement, else at least the
-            robust objective's ``min_budget`` (100 by default).
+            robust objective's ``min_budget`` (100 with the default ``robust``; a larger ``max_samples`` needs a
+            larger budget given with it).
         mass_kg: the object's mass when the user knows it (weighed), kilograms; None: the world's default
             density times the reconstruction's volume (which the filled hidden side overestimates).
         friction: the object's sliding friction when known; None: the world's default material's.
@@ -238,7 +239,8 @@ class Plan:
         world: the world they were judged in.
         grasps: best first (robust successes first, then by p).
         candidates: the labeller's candidates on the image it ran on: the reconstruction's overhead image under
-            ``reconstruct``, the capture under ``network`` and ``both``; a grasp's ``source`` numbers them.
+            ``reconstruct`` (and ``network-first`` where it fell back to it), the capture under ``network``,
+            ``network-first`` and ``both``; a grasp's ``source`` numbers them.
         reconstruction: the solid's figures (None for ``network``): ``height_m``, ``footprint_cm2``,
             ``volume_cm3``, ``mass_kg``, ``friction``, ``given`` (which of those two the user gave; the others are
             assumed), ``pieces``, ``mesh`` (its file).
@@ -497,10 +499,9 @@ def judge_on_reconstruction(
                 result.verification,
                 f"{best_source}, verified on fresh samples ({config.refiner} found no better grasp)",
             )
-            found.sort(key=lambda pair: _rank(pair[0]), reverse=True)
         elif result.verification is not None:
             found.insert(0, (result.verification, f"refined by {config.refiner} from {best_source}"))
-            found.sort(key=lambda pair: _rank(pair[0]), reverse=True)
+        found.sort(key=lambda pair: _rank(pair[0]), reverse=True)
     grasps = []
     for estimate, source in found[: config.top]:
         camera_pose = capture_pose(estimate.world, sim, rec)

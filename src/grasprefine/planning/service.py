@@ -35,6 +35,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from grasprefine import __version__
 from grasprefine.labeling.capture import Capture, CaptureError, capture_from, rigid_transform
+from grasprefine.objectives import make_objective
 from grasprefine.planning.plan import METHODS, PlanConfig, PlanError, plan_capture
 from grasprefine.sim import SimConfig
 from grasprefine.sim.worlds import WORLDS
@@ -76,7 +77,12 @@ class PlanRequest(BaseModel):
     world: str | None = Field(None, description=f"World the grasps are judged in: {', '.join(WORLDS)}.")
     method: str = Field(PlanConfig.method, description=f"How grasps are judged: {', '.join(METHODS)}.")
     top: int = Field(PlanConfig.top, ge=1, le=20, description="Grasps returned, best first.")
-    budget: int = Field(PlanConfig.budget, ge=0, le=5000, description="Uncertainty samples of the refinement.")
+    budget: int = Field(
+        PlanConfig.budget,
+        ge=0,
+        le=5000,
+        description=f"Uncertainty samples of the refinement (0: none, else ≥ {make_objective('robust').min_budget}).",
+    )
     seed: int = Field(0, ge=0, description="Seed of the uncertainty samples and the refiner.")
     mass_kg: float | None = Field(None, gt=0, description="The object's mass if known, kilograms.")
     friction: float | None = Field(None, gt=0, description="The object's sliding friction if known.")
