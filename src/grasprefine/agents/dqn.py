@@ -85,8 +85,9 @@ class DQNConfig:
     def __post_init__(self) -> None:
         if self.epsilon_schedule not in ("step", "episode"):
             raise ValueError(f"epsilon_schedule must be 'step' or 'episode', got {self.epsilon_schedule!r}")
-        require_counts(self, "episodes", "max_steps", "batch_size", "target_sync_episodes", "torch_threads")
-        require_counts(self, "buffer_size")
+        require_counts(
+            self, "episodes", "max_steps", "batch_size", "buffer_size", "target_sync_episodes", "torch_threads"
+        )
         if not (0 < self.learning_rate < math.inf and 0 <= self.gamma <= 1):
             raise ValueError(f"need 0 < learning_rate and 0 <= gamma <= 1, got {self.learning_rate}, {self.gamma}")
         if not 0 <= self.epsilon_min <= self.epsilon_start <= 1 or not 0 < self.epsilon_decay <= 1:
