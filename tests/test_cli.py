@@ -300,6 +300,21 @@ def test_a_budget_below_one_grasps_cost_is_one_line_before_anything_is_loaded(wo
     assert len(lines) == 1 and lines[0].startswith(f"error: {message}"), lines
 
 
+def test_runs_budget_below_one_grasps_cost_is_named_as_the_option_or_as_the_files(tmp_path):
+    settings = tmp_path / "run.toml"
+    settings.write_text("budget = 50\n")
+    cases = {
+        ("--budget", "50"): "error: --budget 50: the robust objective needs at least 100 uncertainty samples",
+        ("--config", str(settings)): f"error: {settings}: budget 50: the robust objective needs at least 100 ",
+    }
+    for options, message in cases.items():
+        result = runner.invoke(app, ["run", "--out", str(tmp_path / "run"), *options])
+        assert result.exit_code == 2
+        lines = result.output.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith(message), lines
+    assert not (tmp_path / "run").exists()
+
+
 def test_an_unknown_refiner_is_one_line_before_anything_is_loaded():
     refine = ["refine", "box:0.05x0.05x0.05", "--rect", "320", "240", "0", "70"]
     for command in (refine, ["plan", "--depth", "d.png", "--camera", "c.json"]):

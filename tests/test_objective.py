@@ -111,7 +111,7 @@ def test_robust_session_charges_simulated_samples_and_revisits_are_free(bar):
     assert session.cache.confirmations == 1
     with pytest.raises(BudgetExhaustedError):  # fewer than an estimate and its confirmation (2 × 10) left
         session.evaluate(GraspRect(300, 240, 90, 50))
-    with pytest.raises(ValueError, match="a robust session needs a budget of at least 20"):
+    with pytest.raises(ValueError, match="budget 19: the robust objective needs at least 20 uncertainty samples"):
         RefinementSession(bar, DEFAULT_START, budget=19, objective=RobustObjective(SMALL))
 
 
@@ -244,7 +244,7 @@ def test_run_config_reads_the_objective_and_the_robust_table(tmp_path):
     assert config.to_dict()["robust"]["target_p"] == 0.8 and RunConfig().objective == "paper"
     with pytest.raises(ValueError, match="objective"):
         RunConfig(objective="strict")
-    with pytest.raises(ValueError, match="robust objective needs budget ≥ 100"):
+    with pytest.raises(ValueError, match="budget 30: the robust objective needs at least 100 uncertainty samples"):
         RunConfig(objective="robust", budget=30)
 
 

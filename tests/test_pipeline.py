@@ -263,7 +263,9 @@ def test_an_option_the_config_file_does_not_cause_is_not_blamed_on_it(tmp_path):
     with pytest.raises(ValueError, match=r"^unknown refiner\(s\) ppo"):
         load_config(path, refiners=("ppo",), trials=3)
     path.write_text("budget = 50\n")  # too small for the robust objective of the command's default world
-    with pytest.raises(ValueError, match=rf"^{re.escape(str(path))}: the robust objective needs budget ≥ 100"):
+    with pytest.raises(
+        ValueError, match=rf"^{re.escape(str(path))}: budget 50: the robust objective needs at least 100 "
+    ):
         command_config(path)
     assert command_config(path, world="paper").budget == 50  # the paper world's objective takes it
 

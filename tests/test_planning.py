@@ -198,8 +198,8 @@ def test_plan_returns_grasps_that_hold_the_true_object(box_capture):
         (
             "--budget",
             "50",
-            "--budget must be 0 (no refinement) or at least 100 (what one new grasp's estimate and its confirmation "
-            "may cost), got 50",
+            "--budget 50: the robust objective needs at least 100 uncertainty samples (what one new grasp may cost), "
+            "or 0 for no refinement",
         ),
     ],
 )

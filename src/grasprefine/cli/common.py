@@ -183,6 +183,13 @@ def fail(error: Exception | str) -> NoReturn:
     raise typer.Exit(code=2)
 
 
+def as_option(error: Exception, name: str, given: object) -> str:
+    """A settings refusal that names setting ``name`` first (``budget 50: …``), written as the command line's
+    option (``--budget 50: …``) where that option was ``given`` (not None); any other message as it is."""
+    message = str(error)
+    return f"--{message}" if given is not None and message.startswith(f"{name} ") else message
+
+
 def stdout_has_no_reader() -> bool:
     """Whether standard output is a pipe whose reader has gone (``| head`` after its lines); True where that
     cannot be told (no file descriptor, as under a test's runner, or no ``poll``)."""

@@ -35,7 +35,7 @@ from grasprefine.cli.common import (
     simulated,
     world_objective,
 )
-from grasprefine.objectives import budget_or_default
+from grasprefine.objectives import budget_or_default, budget_refusal
 from grasprefine.sim import SimConfig
 from grasprefine.sim.engines import ENGINES, make_engine
 from grasprefine.types import GraspRect, Outcome
@@ -378,11 +378,9 @@ def refine(
     judged_by = objective_of(objective, trials, stop_score)
     refiner = judged_by.default_refiners[0] if refiner is None else refiner
     settings = refiner_config(refiner, refiner_setting)  # checked before the object is loaded
-    if budget is not None and budget < judged_by.min_budget:
-        fail(
-            f"--budget {budget}: the {objective} objective needs at least {judged_by.min_budget} "
-            f"{judged_by.budget_unit} (what one new grasp may cost)"
-        )
+    refusal = budget_refusal(judged_by, budget)
+    if refusal is not None:
+        fail(f"--{refusal}")
     sim = make_engine(obj, simulation)
     start = GraspRect(*rect)
     budget = budget_or_default(judged_by, budget)

@@ -17,6 +17,7 @@ from grasprefine.cli.common import (
     GripperOpt,
     JsonOpt,
     RefinerSettingOpt,
+    as_option,
     choices,
     command,
     default_folder,
@@ -130,7 +131,7 @@ def plan(
             model_path=model,
         )
     except ValueError as error:  # a budget too small for one grasp, refused before the capture is read
-        fail(f"--{error}" if str(error).startswith("budget ") else error)
+        fail(as_option(error, "budget", budget))
     capture = load_capture(depth, camera)
     transform = None if extrinsics is None else load_extrinsics(extrinsics)
     picture = _picture(capture, rgb)  # checked before minutes of planning

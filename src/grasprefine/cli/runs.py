@@ -21,6 +21,7 @@ from grasprefine.cli.common import (
     ObjectiveOpt,
     RunDirArg,
     WorldOpt,
+    as_option,
     checked_engine,
     checked_objective,
     checked_world,
@@ -111,20 +112,23 @@ def run(
         checked_objective(objective)
     if world is not None:
         checked_world(world)
-    settings = command_config(
-        config,
-        world,
-        dataset=dataset,
-        objects=objects,
-        sample_seed=sample_seed,
-        refine=refine,
-        judge_every_candidate=judge_every_candidate,
-        trials=trials,
-        budget=budget,
-        seed=seed,
-        objective=objective,
-        refiners=None if refiners is None else tuple(r.strip() for r in refiners.split(",")),
-    )
+    try:
+        settings = command_config(
+            config,
+            world,
+            dataset=dataset,
+            objects=objects,
+            sample_seed=sample_seed,
+            refine=refine,
+            judge_every_candidate=judge_every_candidate,
+            trials=trials,
+            budget=budget,
+            seed=seed,
+            objective=objective,
+            refiners=None if refiners is None else tuple(r.strip() for r in refiners.split(",")),
+        )
+    except ValueError as error:  # a --budget too small for the objective is named as the option
+        fail(as_option(error, "budget", budget))
     if engine is not None:
         checked_engine(engine)
     overrides = {k: v for k, v in (("robot", robot), ("engine", engine)) if v is not None}

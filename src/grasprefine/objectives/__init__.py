@@ -76,6 +76,18 @@ def budget_or_default(objective: Objective, budget: int | None) -> int:
     return max(objective.default_budget, objective.min_budget) if budget is None else budget
 
 
+def budget_refusal(objective: Objective, budget: int | None) -> str | None:
+    """Why ``budget`` is too small for a refinement session under ``objective`` (``budget N: the robust objective
+    needs at least 100 uncertainty samples …``), or None where it is not (None: the objective's default)."""
+    least = objective.min_budget
+    if budget is None or budget >= least:
+        return None
+    return (
+        f"budget {budget}: the {objective.name} objective needs at least {least} {objective.budget_unit} "
+        "(what one new grasp may cost)"
+    )
+
+
 __all__ = [
     "OBJECTIVES",
     "STOP_SCORE",
@@ -94,5 +106,6 @@ __all__ = [
     "SampleCache",
     "TrialContext",
     "budget_or_default",
+    "budget_refusal",
     "make_objective",
 ]

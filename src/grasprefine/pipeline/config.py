@@ -44,6 +44,7 @@ from grasprefine.objectives import (
     RobustConfig,
     RobustObjective,
     budget_or_default,
+    budget_refusal,
     make_objective,
 )
 from grasprefine.robots import get_robot
@@ -152,9 +153,9 @@ class RunConfig:
             raise ValueError(f"trials must be at least 1, got {self.trials}")
         objective = self.make_objective()  # an unknown objective is a ValueError naming the choices
         object.__setattr__(self, "budget", budget_or_default(objective, self.budget))
-        least = objective.min_budget
-        if self.budget < least:
-            raise ValueError(f"the {self.objective} objective needs budget ≥ {least} (what one new grasp may cost)")
+        refusal = budget_refusal(objective, self.budget)
+        if refusal is not None:
+            raise ValueError(refusal)
 
     def make_objective(self) -> Objective:
         """The run's objective, built from its settings (N, the stop score and its own table)."""

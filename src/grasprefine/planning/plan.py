@@ -36,7 +36,7 @@ from grasprefine.geometry import world_to_pixel
 from grasprefine.labeling.capture import Capture, CaptureError
 from grasprefine.labeling.config import LabelerConfig
 from grasprefine.labeling.segment import Segmentation, segment_object
-from grasprefine.objectives import make_objective
+from grasprefine.objectives import budget_refusal, make_objective
 from grasprefine.objectives.robust import RobustConfig, RobustEstimate, estimate_robust
 from grasprefine.objects import ObjectConfig
 from grasprefine.objects.meshfile import DecompositionConfig, default_cache_dir
@@ -133,12 +133,9 @@ class PlanConfig:
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, got {value}")
-        least = make_objective("robust", self.robust).min_budget
-        if 0 < self.budget < least:
-            raise ValueError(
-                f"budget must be 0 (no refinement) or at least {least} (what one new grasp's estimate and its "
-                f"confirmation may cost), got {self.budget}"
-            )
+        refusal = budget_refusal(make_objective("robust", self.robust), self.budget)
+        if self.budget != 0 and refusal is not None:
+            raise ValueError(f"{refusal}, or 0 for no refinement")
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from grasprefine.lattice import MIN_WIDTH_PX, GraspLattice, lattice_around
-from grasprefine.objectives import Judgement, Objective, PaperObjective, TrialContext
+from grasprefine.objectives import Judgement, Objective, PaperObjective, TrialContext, budget_refusal
 from grasprefine.sim.engine import Engine
 from grasprefine.types import GraspRect, GraspRefineError
 
@@ -87,9 +87,9 @@ class RefinementSession:
     started: float = field(default_factory=time.perf_counter)
 
     def __post_init__(self) -> None:
-        least = self.objective.min_budget
-        if self.budget is not None and self.budget < least:
-            raise ValueError(f"a {self.objective.name} session needs a budget of at least {least}, got {self.budget}")
+        refusal = budget_refusal(self.objective, self.budget)
+        if refusal is not None:
+            raise ValueError(refusal)
         if self.cache is None:
             self.cache = self.objective.new_cache()
 
