@@ -201,6 +201,8 @@ def test_plan_returns_grasps_that_hold_the_true_object(box_capture):
             "--budget 50: the robust objective needs at least 100 uncertainty samples (what one new grasp may cost), "
             "or 0 for no refinement",
         ),
+        ("--mass-kg", "0", "--mass-kg 0: must be a positive number"),
+        ("--friction", "inf", "--friction inf: must be a positive number"),
     ],
 )
 def test_plan_bad_input_is_one_line_and_status_2(box_capture, option, value, message):
@@ -244,7 +246,7 @@ def test_a_mass_and_friction_the_user_gives_are_the_objects_and_no_longer_assume
     assert given.mass_kg == 0.25 and given.material.friction == 0.8
     assert "materials.toml" in given.material.mass_source
     assert assumed.mass_kg == pytest.approx(500 * rec.mesh.volume, rel=0.05)  # the paper world's 500 kg/m³
-    with pytest.raises(ValueError, match="mass_kg must be a positive number"):
+    with pytest.raises(ValueError, match="mass_kg 0: must be a positive number"):
         PlanConfig(mass_kg=0.0)
 
 

@@ -14,7 +14,7 @@ import json
 import select
 import sys
 import tomllib
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, NoReturn
 
@@ -183,11 +183,15 @@ def fail(error: Exception | str) -> NoReturn:
     raise typer.Exit(code=2)
 
 
-def as_option(error: Exception, name: str, given: object) -> str:
-    """A settings refusal that names setting ``name`` first (``budget 50: …``), written as the command line's
-    option (``--budget 50: …``) where that option was ``given`` (not None); any other message as it is."""
+def as_option(error: Exception, given: Mapping[str, object]) -> str:
+    """A settings refusal that names a setting first (``budget 50: …``, ``mass_kg 0: …``), written as the command
+    line's option (``--budget 50: …``, ``--mass-kg 0: …``) where ``given`` holds that setting with a value the user
+    gave (not None); any other message as it is."""
     message = str(error)
-    return f"--{message}" if given is not None and message.startswith(f"{name} ") else message
+    for name, value in given.items():
+        if value is not None and message.startswith(f"{name} "):
+            return f"--{name.replace('_', '-')}{message[len(name) :]}"
+    return message
 
 
 def stdout_has_no_reader() -> bool:

@@ -115,9 +115,6 @@ def plan(
     refiner = PlanConfig.refiner if refiner is None else refiner
     budget = PlanConfig.budget if budget is None else budget
     settings = refiner_config(refiner, refiner_setting)
-    for option, value in (("--mass-kg", mass_kg), ("--friction", friction)):
-        if value is not None and not value > 0:
-            fail(f"{option} {value:g}: must be positive")
     try:
         config = PlanConfig(
             method=method,
@@ -130,8 +127,8 @@ def plan(
             friction=friction,
             model_path=model,
         )
-    except ValueError as error:  # a budget too small for one grasp, refused before the capture is read
-        fail(as_option(error, "budget", budget))
+    except ValueError as error:  # a budget too small for one grasp, a mass of 0 …: refused before the capture is read
+        fail(as_option(error, {"budget": budget, "mass_kg": mass_kg, "friction": friction}))
     capture = load_capture(depth, camera)
     transform = None if extrinsics is None else load_extrinsics(extrinsics)
     picture = _picture(capture, rgb)  # checked before minutes of planning

@@ -128,7 +128,7 @@ def run(
             refiners=None if refiners is None else tuple(r.strip() for r in refiners.split(",")),
         )
     except ValueError as error:  # a --budget too small for the objective is named as the option
-        fail(as_option(error, "budget", budget))
+        fail(as_option(error, {"budget": budget}))
     if engine is not None:
         checked_engine(engine)
     overrides = {k: v for k, v in (("robot", robot), ("engine", engine)) if v is not None}

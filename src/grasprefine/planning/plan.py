@@ -132,7 +132,7 @@ class PlanConfig:
         for name in ("mass_kg", "friction"):
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive number, got {value}")
+                raise ValueError(f"{name} {value:g}: must be a positive number")
         refusal = budget_refusal(make_objective("robust", self.robust), self.budget)
         if self.budget != 0 and refusal is not None:
             raise ValueError(f"{refusal}, or 0 for no refinement")
