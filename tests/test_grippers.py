@@ -32,9 +32,9 @@ def test_every_gripper_is_registered_with_its_datasheet_settings():
 
 def test_grip_force_is_a_setting_within_each_grippers_datasheet_range():
     get_gripper(dataclasses.replace(ROBOTIQ, grip_force=235.0))  # the 2F-85's most
-    with pytest.raises(ValueError, match=r"grip_force must be within the robotiq-2f85's 20–235 N, got 250\.0"):
+    with pytest.raises(ValueError, match="grip_force 250: outside the robotiq-2f85's datasheet range, 20–235 N"):
         get_gripper(dataclasses.replace(ROBOTIQ, grip_force=250.0))
-    with pytest.raises(ValueError, match="within the rg2's 3–40 N"):
+    with pytest.raises(ValueError, match="rg2's datasheet range, 3–40 N"):
         get_gripper(GripperConfig(grip_force=100.0))
 
 
@@ -87,7 +87,26 @@ def test_grip_force_is_swept_from_the_command_line_within_the_datasheet_range():
     assert json.loads(held.stdout)["success"]
     refused = runner.invoke(app, [*args, "--grip-force", "50"])
     assert refused.exit_code == 2
-    assert "error: --grip-force 50: grip_force must be within the rg2's 3–40 N, got 50.0" in refused.output
+    assert refused.output.strip().splitlines() == ["error: --grip-force 50: outside the rg2's datasheet range, 3–40 N"]
+
+
+def test_a_run_refuses_a_grip_force_outside_the_datasheet_naming_the_option_or_the_files_table(tmp_path):
+    """Refused before any object is judged: as ``--grip-force`` on the file's gripper, or as the file's own."""
+    runner = CliRunner()
+    robotiq = tmp_path / "robotiq.toml"
+    robotiq.write_text('[sim.gripper]\nmodel = "robotiq-2f85"\n')
+    strong = tmp_path / "strong.toml"
+    strong.write_text("[sim.gripper]\ngrip_force = 50.0\n")
+    cases = {
+        ("--config", str(robotiq), "--grip-force", "10"): "--grip-force 10: outside the robotiq-2f85's datasheet "
+        "range, 20–235 N",
+        ("--config", str(strong)): f"{strong}: sim.gripper.grip_force 50: outside the rg2's datasheet range, 3–40 N",
+    }
+    for options, message in cases.items():
+        result = runner.invoke(app, ["run", "--objects", "1", "--out", str(tmp_path / "run"), *options])
+        assert result.exit_code == 2, result.output
+        assert result.output.strip().splitlines() == [f"error: {message}"]
+    assert not (tmp_path / "run").exists()
 
 
 def test_a_run_config_naming_a_gripper_gets_its_datasheet_hand_and_an_arm_holding_it_at_its_length(tmp_path):

@@ -180,14 +180,14 @@ def test_grip_force_must_be_within_the_grippers_datasheet_range():
     from grasprefine.grippers import get_gripper
     from grasprefine.pipeline import RunConfig
 
-    message = "grip_force must be within the rg2's 3–40 N, got 50.0"
-    with pytest.raises(ValueError, match=message):
+    message = "grip_force 50: outside the rg2's datasheet range, 3–40 N"
+    with pytest.raises(ValueError, match=f"^{message}$"):
         get_gripper(GripperConfig(grip_force=50.0))
-    with pytest.raises(ValueError, match=message):  # a run's settings are refused when they are made
+    with pytest.raises(ValueError, match=f"^sim.gripper.{message}$"):  # a run's settings are refused when made
         RunConfig(sim=SimConfig(gripper=GripperConfig(grip_force=50.0)))
     with pytest.raises(SimulationError, match=message):  # and no scene is built with it
         GraspSimulator("box:0.04x0.04x0.04", SimConfig(gripper=GripperConfig(grip_force=50.0)))
-    with pytest.raises(ValueError, match="gripper must be one of 'rg2', 'robotiq-2f85', got 'robotiq'"):
+    with pytest.raises(ValueError, match="model 'robotiq': choose one of 'rg2', 'robotiq-2f85'"):
         get_gripper(GripperConfig(model="robotiq"))
 
 

@@ -311,15 +311,20 @@ def gripper_config(name: str, grip_force: float | None = None) -> GripperConfig:
     (None: its datasheet default), which must be within its datasheet range."""
     if name not in GRIPPERS:
         fail(f"--gripper {name!r}: choose one of {names_of(GRIPPERS)}")
-    gripper = GRIPPERS[name]
+    return squeezing(GRIPPERS[name].config, grip_force)
+
+
+def squeezing(config: GripperConfig, grip_force: float | None) -> GripperConfig:
+    """``config`` squeezing with ``--grip-force`` newtons (None: as it is), which must be within the datasheet
+    range of its gripper (a known one)."""
     if grip_force is None:
-        return gripper.config
-    config = dataclasses.replace(gripper.config, grip_force=grip_force)
+        return config
+    squeezed = dataclasses.replace(config, grip_force=grip_force)
     try:
-        check_grip_force(gripper, config)
+        check_grip_force(GRIPPERS[config.model], squeezed)
     except ValueError as error:
-        fail(f"--grip-force {grip_force:g}: {error}")
-    return config
+        fail(as_option(error, {"grip_force": grip_force}))
+    return squeezed
 
 
 def sim_config(

@@ -32,6 +32,7 @@ from grasprefine.cli.common import (
     gripper_config,
     names_of,
     sim_config,
+    squeezing,
     world_objective,
 )
 from grasprefine.pipeline import RefineMode, RunConfig
@@ -136,7 +137,7 @@ def run(
         overrides["gripper"] = gripper_config(gripper, grip_force)
         overrides["mount"] = dataclasses.replace(settings.sim.mount, tcp_offset=overrides["gripper"].hand_length)
     elif grip_force is not None:  # the file's gripper (or the default), squeezing harder or softer
-        overrides["gripper"] = dataclasses.replace(settings.sim.gripper, grip_force=grip_force)
+        overrides["gripper"] = squeezing(settings.sim.gripper, grip_force)
     if overrides:
         settings = dataclasses.replace(settings, sim=dataclasses.replace(settings.sim, **overrides))
     if fallback is not None:

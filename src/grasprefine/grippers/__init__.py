@@ -12,10 +12,11 @@ def get_gripper(config: GripperConfig) -> Gripper:
     """The gripper ``config.model`` names, its grip force checked against its datasheet range.
 
     Raises:
-        ValueError: no gripper of that name, or a grip force outside its range.
+        ValueError: no gripper of that name, or a grip force outside its range, naming the setting first
+            (``model 'x': …``, ``grip_force 50: …``).
     """
     if config.model not in GRIPPERS:
-        raise ValueError(f"gripper must be one of {', '.join(map(repr, GRIPPERS))}, got {config.model!r}")
+        raise ValueError(f"model {config.model!r}: choose one of {', '.join(map(repr, GRIPPERS))}")
     gripper = GRIPPERS[config.model]
     check_grip_force(gripper, config)
     return gripper

@@ -110,10 +110,13 @@ class Gripper(ABC):
 
 
 def check_grip_force(gripper: Gripper, config: GripperConfig) -> None:
-    """Raise a ValueError unless ``config.grip_force`` is within ``gripper``'s datasheet range."""
+    """Raise a ValueError naming the setting (``grip_force 50: …``) unless ``config.grip_force`` is within
+    ``gripper``'s datasheet range."""
     low, high = gripper.force_range
     if not low <= config.grip_force <= high:
-        raise ValueError(f"grip_force must be within the {gripper.name}'s {low:g}–{high:g} N, got {config.grip_force}")
+        raise ValueError(
+            f"grip_force {config.grip_force:g}: outside the {gripper.name}'s datasheet range, {low:g}–{high:g} N"
+        )
 
 
 def set_contact(geom: mujoco.MjsGeom, config: SimConfig, friction: tuple[float, float, float]) -> None:

@@ -134,7 +134,10 @@ class RunConfig:
         if self.refine not in tuple(RefineMode):
             raise ValueError(f"refine must be one of {', '.join(RefineMode)}, got {self.refine!r}")
         get_robot(self.sim.robot)  # an unknown robot is a ValueError naming the choices
-        get_gripper(self.sim.gripper)  # so is an unknown gripper, or a grip force outside its datasheet range
+        try:
+            get_gripper(self.sim.gripper)
+        except ValueError as error:  # an unknown gripper, or a grip force outside its datasheet range
+            raise ValueError(f"sim.gripper.{error}") from error
         engine_entry(self.sim)  # so is an unknown engine, or one that does not model the robot
         settings = {**_refiner_defaults(), **self.refiner_settings}
         for name, value in settings.items():
