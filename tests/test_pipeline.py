@@ -30,6 +30,7 @@ from grasprefine.pipeline.tasks import START_DRAW, object_rng, process_object, r
 from grasprefine.report import RunSummary, wilson_interval, write_report
 from grasprefine.sim import make_engine
 from grasprefine.store import ObjectRow, RefinementErrorRow, RefinementRow, ResultStore
+from grasprefine.types import GraspRefineError
 
 SMALL = {"objects": 3, "refiners": ("dqn", "cem"), "refine": "failed", "budget": 60}
 CHEAP = RobustConfig(max_samples=30)
@@ -155,6 +156,18 @@ def test_resume_after_sigkill_gives_the_uninterrupted_result(tmp_path):
     assert 1 <= len(partial["objects"]) < 4
     subprocess.run(_run_command(killed), check=True, capture_output=True, timeout=600)
     assert _content(killed) == _content(reference)
+
+
+def test_an_unusable_dataset_is_refused_before_the_run_folder_is_made(tmp_path):
+    """So that the command, its ``--dataset`` fixed, runs into the same folder instead of being refused as
+    another run's."""
+    out = tmp_path / "run"
+    with pytest.raises(ValueError, match=f"^dataset '{tmp_path / 'nope'}': neither 'urdfs' nor a folder$"):
+        run_experiment(RunConfig(**{**SMALL, "dataset": str(tmp_path / "nope")}), out, workers=1)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(GraspRefineError, match="holds no URDF objects"):
+        run_experiment(RunConfig(**{**SMALL, "dataset": str(tmp_path / "empty")}), out, workers=1)
+    assert not out.exists()
 
 
 @pytest.mark.skipif(

@@ -35,7 +35,7 @@ def dataset_objects(config: RunConfig) -> list[str]:
     if config.dataset == "urdfs":
         names = [f"urdfs:{i}" for i in range(URDF_COUNT)]
     elif not Path(config.dataset).expanduser().is_dir():
-        raise ValueError(f"dataset {config.dataset!r} is neither 'urdfs' nor a folder")
+        raise ValueError(f"dataset {config.dataset!r}: neither 'urdfs' nor a folder")
     else:
         names = folder_objects(config.dataset)
     if config.objects is None or config.objects >= len(names):
@@ -81,8 +81,10 @@ def run_experiment(
     finished object (when progress bars are off), ``warn`` what the user should know about the run as a whole.
 
     Raises:
-        ValueError: ``out`` holds a run with a different configuration, or the dataset is unusable.
+        ValueError: ``out`` holds a run with a different configuration, or the dataset is unusable (refused
+            before ``out`` is made, so that the command fixed can run there).
     """
+    names = dataset_objects(config)
     out.mkdir(parents=True, exist_ok=True)
     store = ResultStore(out / RESULTS_FILE)
     try:
@@ -109,7 +111,6 @@ def run_experiment(
         written.write_text(json.dumps(config.to_dict(), indent=2) + "\n")
         written.replace(out / CONFIG_FILE)
         store.set_meta("config", settings)
-        names = dataset_objects(config)
         done = store.finished()
         jobs = [(position, name) for position, name in enumerate(names) if name not in done]
         if done:
