@@ -167,6 +167,38 @@ def test_export_in_world_and_robot_frames(small_run):
         export_grasps(small_run, "camera")
 
 
+def test_export_writes_the_verified_grasps_and_says_what_it_left_out(small_run, tmp_path):
+    import shutil
+    import sqlite3
+
+    from typer.testing import CliRunner
+
+    from grasprefine.cli import app
+
+    runner = CliRunner()
+    every = export_grasps(small_run, "world")
+    assert [e["verified_success"] for e in every] == [True]  # the small run's one refinement is verified
+    path = tmp_path / "all" / "grasps_world.json"
+    result = runner.invoke(app, ["export", str(small_run), "--out", str(path.parent)])
+    assert result.exit_code == 0, result.output
+    assert result.output.splitlines() == [f"1 grasp(s) with a verified success in the world frame: {path}"]
+    assert json.loads(path.read_text()) == every
+    failed = tmp_path / "failed"  # the same run, as if its refinement had not been verified
+    shutil.copytree(small_run, failed)
+    with sqlite3.connect(failed / "results.sqlite") as db:
+        db.execute("UPDATE refinements SET verified_success = 0")
+    db.close()
+    result = runner.invoke(app, ["export", str(failed)])
+    assert result.exit_code == 0, result.output
+    assert result.output.splitlines()[1:] == ["1 without one left out (--include-unverified keeps them)"]
+    assert json.loads((failed / "grasps_world.json").read_text()) == []
+    result = runner.invoke(app, ["export", str(failed), "--include-unverified", "--json"])
+    payload = json.loads(result.stdout)
+    assert (payload["grasps"], payload["unverified"], payload["left_out"]) == (1, 1, 0)
+    written = json.loads((failed / "grasps_world.json").read_text())
+    assert [e["verified_success"] for e in written] == [False] and written[0]["rect"] == every[0]["rect"]
+
+
 def test_export_uses_the_runs_own_ur5_mount(small_run, tmp_path):
     import shutil
     import sqlite3

@@ -96,15 +96,33 @@ def export(
     run_dir: RunDirArg,
     frame: Annotated[str, typer.Option(help=choices(FRAMES))] = next(iter(FRAMES)),
     out: Annotated[Path | None, typer.Option(help="Folder for grasps_FRAME.json (default RUN_DIR).")] = None,
+    include_unverified: Annotated[
+        bool,
+        typer.Option(
+            "--include-unverified",
+            help="Also the refinements without a verified success (each marked verified_success: false).",
+        ),
+    ] = False,
     as_json: JsonOpt = False,
 ) -> None:
-    """Write the run's refined grasps as poses (position, quaternion, opening in metres) to grasps_FRAME.json."""
+    """Write the run's refined grasps with a verified success as poses (position, quaternion, opening in metres)
+    to grasps_FRAME.json: the ones to take to an arm."""
     from grasprefine.fidelity.export import export_grasps
 
-    entries = export_grasps(run_dir, frame)
+    every = export_grasps(run_dir, frame)
+    entries = every if include_unverified else [entry for entry in every if entry["verified_success"]]
+    unverified = sum(not entry["verified_success"] for entry in every)
     folder = out or run_dir
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"grasps_{frame}.json"
     path.write_text(json.dumps(entries, indent=2) + "\n")
-    payload = {"frame": frame, "grasps": len(entries), "path": str(path)}
-    emit(as_json, payload, lambda: [f"{len(entries)} grasps in the {frame} frame: {path}"])
+    left_out = len(every) - len(entries)
+    payload = {"frame": frame, "grasps": len(entries), "unverified": unverified, "left_out": left_out}
+
+    def lines() -> list[str]:
+        if include_unverified:
+            return [f"{len(entries)} grasp(s) in the {frame} frame ({unverified} without a verified success): {path}"]
+        kept = f"{len(entries)} grasp(s) with a verified success in the {frame} frame: {path}"
+        return [kept] + ([f"{left_out} without one left out (--include-unverified keeps them)"] if left_out else [])
+
+    emit(as_json, payload | {"path": str(path)}, lines)
