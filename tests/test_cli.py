@@ -402,6 +402,30 @@ def test_a_usage_error_is_one_line_like_any_bad_input(args, named):
     assert len(lines) == 1 and lines[0].startswith("error: ") and named in lines[0], result.stderr
 
 
+@pytest.mark.parametrize(
+    ("args", "line"),
+    [
+        (
+            ["grasp", "urdfs:22", "--rect", "361.1", "224", "77.3", "-22.3"],
+            "--rect 361.1 224 77.3 -22.3: a grasp rectangle's opening w must be > 0 pixels, got -22.3",
+        ),
+        (
+            ["refine", "urdfs:22", "--rect", "361.1", "224", "nan", "22"],
+            "--rect 361.1 224 nan 22: a grasp rectangle's x, y, theta and w must be finite, got (361.1, 224.0, nan, "
+            "22.0)",
+        ),
+        (
+            ["grasp", "urdfs:22", "--rect", "361.1", "224", "77.3", "22", "--grip-force", "-5"],
+            "--grip-force must be positive (N), got -5.0",
+        ),
+    ],
+)
+def test_a_value_its_type_allows_but_the_setting_refuses_is_one_line_naming_the_option(args, line):
+    result = runner.invoke(app, args)
+    assert result.exit_code == 2, result.output
+    assert result.output.strip().splitlines() == [f"error: {line}"]
+
+
 def test_the_app_or_a_group_without_a_command_shows_its_help_and_help_exits_0():
     for args in ([], ["dataset"]):
         result = runner.invoke(app, args)

@@ -64,9 +64,9 @@ class GraspRect:
     def __post_init__(self) -> None:
         values = (self.x, self.y, self.theta, self.w)
         if not all(math.isfinite(v) for v in values):
-            raise ValueError(f"GraspRect values must be finite, got {values}")
+            raise ValueError(f"a grasp rectangle's x, y, theta and w must be finite, got {values}")
         if self.w <= 0:
-            raise ValueError(f"GraspRect opening w must be > 0 pixels, got {self.w}")
+            raise ValueError(f"a grasp rectangle's opening w must be > 0 pixels, got {self.w:g}")
         object.__setattr__(self, "theta", wrap_angle_deg(float(self.theta)))
 
     def as_tuple(self) -> tuple[float, float, float, float]:

@@ -27,7 +27,7 @@ from grasprefine.pipeline import RunConfig
 from grasprefine.robots import ROBOTS
 from grasprefine.sim.engines import ENGINES
 from grasprefine.sim.worlds import COMMAND_WORLD, WORLDS
-from grasprefine.types import GraspRefineError
+from grasprefine.types import GraspRect, GraspRefineError
 
 if TYPE_CHECKING:
     from grasprefine.sim import SimConfig
@@ -57,6 +57,14 @@ OBJECTIVE_CHOICES = choices({name: entry.description for name, entry in OBJECTIV
 def rect_option(help_text: str) -> Any:
     """The type of a required ``--rect X Y THETA W`` option (pixels, degrees) with its help text."""
     return Annotated[tuple[float, float, float, float], typer.Option("--rect", help=help_text)]
+
+
+def rectangle(rect: tuple[float, float, float, float]) -> GraspRect:
+    """The grasp rectangle ``--rect X Y THETA W`` gives, or one error line naming it (a width of 0 or less)."""
+    try:
+        return GraspRect(*rect)
+    except ValueError as error:
+        fail(f"--rect {' '.join(f'{value:g}' for value in rect)}: {error}")
 
 
 ObjectArg = Annotated[
@@ -319,8 +327,8 @@ def squeezing(config: GripperConfig, grip_force: float | None) -> GripperConfig:
     range of its gripper (a known one)."""
     if grip_force is None:
         return config
-    squeezed = dataclasses.replace(config, grip_force=grip_force)
     try:
+        squeezed = dataclasses.replace(config, grip_force=grip_force)  # a force of 0 or less is refused here
         check_grip_force(GRIPPERS[config.model], squeezed)
     except ValueError as error:
         fail(as_option(error, {"grip_force": grip_force}))

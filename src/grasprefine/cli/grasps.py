@@ -30,6 +30,7 @@ from grasprefine.cli.common import (
     names_of,
     objective_of,
     rect_option,
+    rectangle,
     refinement_progress,
     refiner_config,
     simulated,
@@ -38,7 +39,7 @@ from grasprefine.cli.common import (
 from grasprefine.objectives import budget_or_default, budget_refusal
 from grasprefine.sim import SimConfig
 from grasprefine.sim.engines import ENGINES, make_engine
-from grasprefine.types import GraspRect, Outcome
+from grasprefine.types import Outcome
 
 ROBUST_KEYS = ("samples", "successes", "p", "ci", "mean_score")
 """The entries of a robust estimate that ``grasp --json`` prints (with ``--robust K``, or by default in a world
@@ -110,8 +111,8 @@ def grasp(
     if video is not None and not ENGINES[simulation.engine].films:
         films = ", ".join(name for name, entry in ENGINES.items() if entry.films)
         fail(f"--video: the {simulation.engine} engine cannot film a trial (use --engine {films})")
+    grasp_rect = rectangle(rect)
     sim = make_engine(obj, simulation)
-    grasp_rect = GraspRect(*rect)
     try:
         result = sim.evaluate(grasp_rect, trials=trials, seed=seed, force=force)
     except ObjectExcludedError as excluded:
@@ -381,8 +382,8 @@ def refine(
     refusal = budget_refusal(judged_by, budget)
     if refusal is not None:
         fail(f"--{refusal}")
+    start = rectangle(rect)
     sim = make_engine(obj, simulation)
-    start = GraspRect(*rect)
     budget = budget_or_default(judged_by, budget)
     with refinement_progress(budget, judged_by.budget_unit, disable=as_json) as progress:
         session = RefinementSession(sim, start, judged_by, seed=seed, budget=budget, progress=progress)
