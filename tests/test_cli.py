@@ -426,6 +426,23 @@ def test_a_value_its_type_allows_but_the_setting_refuses_is_one_line_naming_the_
     assert result.output.strip().splitlines() == [f"error: {line}"]
 
 
+def test_a_run_option_naming_no_choice_is_one_line_naming_the_option_and_makes_no_run_folder(tmp_path):
+    out = tmp_path / "run"
+    cases = {
+        ("--refiners", "foo,cem"): "--refiners foo: unknown refiner(s); choose from dqn, hill, cem, random, learned, ",
+        ("--refine", "maybe"): "--refine must be one of ungraspable, failed, got 'maybe'",
+        ("--robot", "ur9"): "--robot 'ur9': choose one of floating, ur5",
+    }
+    for options, line in cases.items():
+        result = runner.invoke(app, ["run", "--objects", "1", "--out", str(out), *options])
+        assert result.exit_code == 2, result.output
+        lines = result.output.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith(f"error: {line}"), lines
+    assert not out.exists()
+    grasp = runner.invoke(app, ["grasp", "urdfs:22", "--rect", "1", "2", "3", "4", "--robot", "ur9"])
+    assert grasp.output.strip().splitlines() == ["error: --robot 'ur9': choose one of floating, ur5"]
+
+
 def test_the_app_or_a_group_without_a_command_shows_its_help_and_help_exits_0():
     for args in ([], ["dataset"]):
         result = runner.invoke(app, args)

@@ -307,6 +307,13 @@ def labeler_config(fallback: bool) -> LabelerConfig:
     return dataclasses.replace(DEFAULTS.labeler, fallback=fallback)
 
 
+def checked_robot(name: str) -> str:
+    """The robot named by ``--robot``."""
+    if name not in ROBOTS:
+        fail(f"--robot {name!r}: choose one of {names_of(ROBOTS)}")
+    return name
+
+
 def checked_engine(name: str) -> str:
     """The engine named by ``--engine``."""
     if name not in ENGINES:
@@ -350,7 +357,7 @@ def sim_config(
     hand = gripper_config(gripper, grip_force)
     return SimConfig(
         camera=CameraConfig(backend=backend),
-        robot=robot,
+        robot=checked_robot(robot),
         world=checked_world(world),
         engine=checked_engine(engine),
         gripper=hand,

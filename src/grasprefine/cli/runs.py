@@ -24,6 +24,7 @@ from grasprefine.cli.common import (
     as_option,
     checked_engine,
     checked_objective,
+    checked_robot,
     checked_world,
     choices,
     command,
@@ -128,10 +129,12 @@ def run(
             objective=objective,
             refiners=None if refiners is None else tuple(r.strip() for r in refiners.split(",")),
         )
-    except ValueError as error:  # a --budget too small for the objective is named as the option
-        fail(as_option(error, {"budget": budget}))
+    except ValueError as error:  # a --budget too small for the objective, an unknown --refine …: named as the option
+        fail(as_option(error, {"budget": budget, "refiners": refiners, "refine": refine}))
     if engine is not None:
         checked_engine(engine)
+    if robot is not None:
+        checked_robot(robot)
     overrides = {k: v for k, v in (("robot", robot), ("engine", engine)) if v is not None}
     if gripper is not None:  # the gripper's datasheet settings, in place of the file's [sim.gripper]
         overrides["gripper"] = gripper_config(gripper, grip_force)

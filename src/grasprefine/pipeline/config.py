@@ -130,7 +130,7 @@ class RunConfig:
             object.__setattr__(self, "refiners", make_objective(self.objective).default_refiners)
         unknown = [r for r in self.refiners if r not in REFINERS]
         if unknown:
-            raise ValueError(f"unknown refiner(s) {', '.join(unknown)}; choose from {', '.join(REFINERS)}")
+            raise ValueError(f"refiners {','.join(unknown)}: unknown refiner(s); choose from {', '.join(REFINERS)}")
         if self.refine not in tuple(RefineMode):
             raise ValueError(f"refine must be one of {', '.join(RefineMode)}, got {self.refine!r}")
         get_robot(self.sim.robot)  # an unknown robot is a ValueError naming the choices
