@@ -124,7 +124,7 @@ def test_demo_runs_the_pipeline_and_writes_a_report(tmp_path):
     assert {"median trials to first success (verified refinements)", "median trials used (all refinements)"} <= set(
         refiners
     )
-    assert any(key.startswith("censored: no verified first success within 30 trials") for key in refiners)
+    assert any(key.startswith("censored: no verified first success within the budget of 30 trials") for key in refiners)
 
 
 def test_the_demo_runs_in_the_realistic_world_sized_for_robust_success_unless_told(tmp_path, monkeypatch):

@@ -281,7 +281,7 @@ class RunSummary:
                     "solved by the stop rule / refined": f"{sum(r.solved for r in mine)}/{total}",
                     f"median {unit} to first success (verified refinements)": _median(first),
                     "verified with a first success / refined": f"{len(first)}/{total}",
-                    f"censored: no verified first success within {budget} {unit} (≥ {budget}) / refined": (
+                    f"censored: no verified first success within the budget of {budget} {unit} / refined": (
                         f"{total - len(first)}/{total}"
                     ),
                     f"median {unit} used (all refinements)": _median([r.trials_used for r in mine]),
