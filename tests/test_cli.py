@@ -623,6 +623,29 @@ def test_commands_simulate_in_the_realistic_world_judged_by_robust_success_unles
     assert asked.output.startswith(f"{cube} (realistic world, paper objective): graspable"), asked.output
 
 
+def test_evaluate_under_robust_marks_and_colours_each_candidate_by_its_robust_verdict(tmp_path):
+    """urdfs:22: every candidate holds in its 3 trials, two of them fall short of robust success."""
+    from PIL import Image
+
+    from grasprefine.viz import VERDICT_COLOURS
+
+    result = runner.invoke(app, ["evaluate", "urdfs:22", "--threads", "1", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    rows = [line for line in result.output.splitlines() if " samples, p " in line]
+    assert rows and all(line[-1] in "✓✗" for line in rows), result.output  # the objective's verdict, each
+    verdicts = [line.endswith("✓") for line in rows]
+    assert all("score" in line and "✓  robust" in line for line in rows)  # held in all 3 trials
+    assert verdicts.count(False) == 2 and verdicts.count(True) == len(rows) - 2, result.output
+    for line, verdict in zip(rows, verdicts, strict=True):
+        p = float(line.split(" p ")[1].split()[0])
+        assert (p >= 0.9) == verdict, line
+    pixels = np.asarray(Image.open(tmp_path / "overlay.png").convert("RGB")).reshape(-1, 3)
+    drawn = {
+        colour: bool((pixels == colour).all(axis=1).any()) for colour in (VERDICT_COLOURS[True], VERDICT_COLOURS[False])
+    }
+    assert all(drawn.values()), drawn  # failures in red, though their trials' outcomes were all lifted_stable
+
+
 def test_labeller_sees_the_sensed_depth_under_realistic():
     from grasprefine.evaluation import label_simulator_image
     from grasprefine.sim import GraspSimulator, SimConfig

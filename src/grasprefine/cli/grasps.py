@@ -280,7 +280,7 @@ def evaluate(
     from grasprefine.evaluation import ObjectClass, evaluate_object
     from grasprefine.geometry import metres_to_pixels
     from grasprefine.outputs import write_png
-    from grasprefine.viz import OUTCOME_COLOURS, object_view
+    from grasprefine.viz import OUTCOME_COLOURS, VERDICT_COLOURS, object_view
 
     objective = world_objective(objective, simulation.world)
     judged_by = objective_of(objective, trials)
@@ -300,7 +300,10 @@ def evaluate(
         payload["material"] = sim.material_dict()
         folder = out or default_folder("evaluate", simulation, folder_name(obj))
         folder.mkdir(parents=True, exist_ok=True)
-        colours = [OUTCOME_COLOURS[min(r.trials, key=lambda t: t.score).outcome] for r in evaluation.results]
+        if evaluation.judgements:  # by the objective's verdict, not by the N trials it does not judge by
+            colours = [VERDICT_COLOURS[None if j is None else j.success] for j in evaluation.judgements]
+        else:
+            colours = [OUTCOME_COLOURS[min(r.trials, key=lambda t: t.score).outcome] for r in evaluation.results]
         jaw = labels.jaw.pad_width_px if labels is not None and labels.jaw else 10.0
         rects = [c.rect for c in evaluation.candidates]
         centimetre = metres_to_pixels(sim.camera, 0.01, sim.camera.position[2])  # at the table plane
@@ -324,8 +327,10 @@ def evaluate(
                 f"  {index:3d}: ({x:6.1f}, {y:6.1f}, {theta:+6.1f}°, {w:5.1f} px)  {outcomes:45s} "
                 f"score {result.score:+.3f}{'  ✓' if result.success else ''}"
             )
-            if estimate is not None:  # the objective judges by more than the N trials
-                line += f"  {judged_by.name} {judged_by.describe(estimate)}" + ("  ✓" if estimate.success else "")
+            if estimate is not None:  # the objective judges by more than the N trials: its verdict decides
+                line += f"  {judged_by.name} {judged_by.describe(estimate)}  " + ("✓" if estimate.success else "✗")
+            elif evaluation.judgements:
+                line += f"  {judged_by.name}: not estimated (the class was settled before it)"
             text.append(line)
         return text + ([f"overlay: {payload['overlay']}"] if "overlay" in payload else [])
 
