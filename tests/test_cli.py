@@ -231,6 +231,8 @@ def test_refine_shows_its_progress_on_a_terminal_and_only_the_result_on_stdout(m
     assert wall.sub("", result.stdout) == wall.sub("", to_a_file.stdout)  # the bar leaves stdout as it was
     as_json = runner.invoke(app, [*refine, "--json"])
     assert as_json.exit_code == 0 and as_json.stderr == "" and json.loads(as_json.stdout)["trials_used"] == 6
+    best = json.loads(as_json.stdout)["best_score"]  # the mean over the best grasp's 3 trials in the search
+    assert f"mean score {best:+.3f} over its 3 trials in the search, verified " in to_a_file.stdout.splitlines()[1]
 
 
 def test_a_warning_logged_under_refine_s_progress_bar_is_written_above_it(monkeypatch, capsys):

@@ -419,8 +419,9 @@ def refine(
             f"{obj} ({simulation.world} world, {objective} objective): {refiner}"
             f"{' (' + ', '.join(refiner_setting) + ')' if refiner_setting else ''} from "
             f"{tuple(round(v, 2) for v in start.as_tuple())} "
-            f"({judged_by.describe(result.start_result)}, score {result.start_result.score:+.3f})",
-            f"  best {tuple(round(v, 2) for v in result.best.as_tuple())}: score {result.best_result.score:+.3f}, "
+            f"({judged_by.describe(result.start_result)}; mean score {result.start_result.score:+.3f})",
+            f"  best {tuple(round(v, 2) for v in result.best.as_tuple())}: mean score {result.best_result.score:+.3f}"
+            f" over its {len(result.best_result.trials)} {judged_by.budget_unit} in the search, "
             f"verified {'success' if result.verified_success else 'failure'} {verified}",
             f"  {result.trials_used} {judged_by.budget_unit} used, first success "
             f"{'never' if first is None else f'after {first} {judged_by.budget_unit}'}{centre}, "
