@@ -334,6 +334,25 @@ def test_mujoco_warns_once_of_an_instability_and_of_each_other_kind_and_logs_rep
     assert other.startswith("MuJoCo: Unknown warning type Time = 2.0000. (repeats")
 
 
+def test_a_mujoco_warning_during_a_trial_names_the_object_simulated(monkeypatch, caplog):
+    from grasprefine import _mujoco
+
+    monkeypatch.setattr(_mujoco, "_warned", set())
+    sim = GraspSimulator("box:0.04x0.04x0.04")
+    grasp = sim.to_world(rect_at(sim, 0.0, 0.0, 0.0, 0.07))
+
+    def blow_up(data):
+        data.qvel[sim.ids.object_qvel] = 1e12
+
+    with caplog.at_level("DEBUG", logger="grasprefine.mujoco"):
+        trial = sim.execute(grasp, Perturbation(), observer=blow_up)
+        _mujoco._log_warning("Unknown warning type Time = 9.0000.")  # raised outside a simulation: names none
+    assert trial.sim_error is not None
+    messages = [r.getMessage() for r in caplog.records if r.name == "grasprefine.mujoco"]
+    assert messages[0].startswith("MuJoCo (object 'box:0.04x0.04x0.04'): Nan, Inf or huge value"), messages
+    assert messages[-1].startswith("MuJoCo: Unknown warning type Time = 9.0000."), messages
+
+
 def test_an_instability_in_the_hold_is_named_even_when_the_object_was_lost_in_the_lift():
     sim = GraspSimulator("box:0.04x0.04x0.04")
     miss = sim.to_world(rect_at(sim, 0.10, 0.0, 0.0, 0.07))  # 10 cm away: nothing is lifted

@@ -9,13 +9,16 @@ nothing is written into the user's folder; the simulator calls it before buildin
 itself learns of an instability from ``mjData.warning`` (see :data:`INSTABILITY_WARNINGS`), not from the log,
 and records it in the trial (``sim_error``); so the log says once per process what an instability means
 (and once each other kind of warning) and logs the repeats at DEBUG level, where a run of thousands of trials
-would otherwise print hundreds.
+would otherwise print hundreds. A warning raised while a thread simulates within :func:`warnings_about` names
+what it was simulating (``MuJoCo (object 'urdfs:22'): …``).
 """
 
+import contextlib
 import logging
 import os
 import re
 import threading
+from collections.abc import Iterator
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -49,6 +52,20 @@ _INSTABILITY_KINDS = tuple(_kind(mujoco.mju_warningText(w, 0)) for w in INSTABIL
 _warned: set[str] = set()
 """The kinds of MuJoCo warning this process has logged at WARNING level (see :func:`_log_warning`)."""
 _warned_lock = threading.Lock()
+_about = threading.local()
+"""What the current thread simulates (``name``), for its warnings (:func:`warnings_about`)."""
+
+
+@contextlib.contextmanager
+def warnings_about(name: str) -> Iterator[None]:
+    """Name ``name`` (``object 'urdfs:22'``) in the MuJoCo warnings this thread raises within the block; MuJoCo
+    calls its warning handler on the thread that steps (a rollout on the calling thread included)."""
+    outer = getattr(_about, "name", None)
+    _about.name = name
+    try:
+        yield
+    finally:
+        _about.name = outer
 
 
 def _log_warning(message: str) -> None:
@@ -61,16 +78,19 @@ def _log_warning(message: str) -> None:
     with _warned_lock:
         first = kind not in _warned
         _warned.add(kind)
+    about = getattr(_about, "name", None)
+    source = "MuJoCo" if about is None else f"MuJoCo ({about})"
     if not first:
-        log.debug("MuJoCo: %s", text)
+        log.debug("%s: %s", source, text)
     elif instability:
         log.warning(
-            "MuJoCo: %s (the trial fails, and its sim_error names the warning; further instability warnings are "
+            "%s: %s (the trial fails, and its sim_error names the warning; further instability warnings are "
             "logged at DEBUG level)",
+            source,
             text,
         )
     else:
-        log.warning("MuJoCo: %s (repeats are logged at DEBUG level)", text)
+        log.warning("%s: %s (repeats are logged at DEBUG level)", source, text)
 
 
 def route_warnings() -> None:
@@ -95,4 +115,12 @@ def raised_warnings(data: mujoco.MjData) -> list[str]:
     return [w.name for w in INSTABILITY_WARNINGS if data.warning[w].number > 0]
 
 
-__all__ = ["INSTABILITY_WARNINGS", "clear_warnings", "mujoco", "raised_warnings", "rollout", "route_warnings"]
+__all__ = [
+    "INSTABILITY_WARNINGS",
+    "clear_warnings",
+    "mujoco",
+    "raised_warnings",
+    "rollout",
+    "route_warnings",
+    "warnings_about",
+]

@@ -16,7 +16,7 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
-from grasprefine._mujoco import clear_warnings, mujoco, raised_warnings, rollout
+from grasprefine._mujoco import clear_warnings, mujoco, raised_warnings, rollout, warnings_about
 from grasprefine.geometry import quat_geodesic_angle
 from grasprefine.robots import get_robot
 from grasprefine.robots.base import APPROACH, CARRY
@@ -62,10 +62,14 @@ class TrialRunner:
         ids: the scene's resolved ids.
         config: simulator settings.
         settled_state: the object at rest, as saved by ``mj_getState(..., mjSTATE_INTEGRATION)``.
+        about: what MuJoCo's warnings during a trial name (``object 'urdfs:22'``).
     """
 
-    def __init__(self, model: mujoco.MjModel, ids: SceneIds, config: SimConfig, settled_state: np.ndarray) -> None:
+    def __init__(
+        self, model: mujoco.MjModel, ids: SceneIds, config: SimConfig, settled_state: np.ndarray, about: str
+    ) -> None:
         self.model = model
+        self.about = about
         self.ids = ids
         self.config = config
         self.data = mujoco.MjData(model)
@@ -106,6 +110,10 @@ class TrialRunner:
         self, grasp: WorldGrasp, perturbation: Perturbation, observer: StepObserver | None = None
     ) -> TrialResult:
         """Execute one trial of ``grasp`` under ``perturbation``; ``observer`` is called after every step."""
+        with warnings_about(self.about):
+            return self._execute(grasp, perturbation, observer)
+
+    def _execute(self, grasp: WorldGrasp, perturbation: Perturbation, observer: StepObserver | None) -> TrialResult:
         unreachable = self._reset(grasp, perturbation)
         try:
             if unreachable is not None:
@@ -133,8 +141,9 @@ class TrialRunner:
         unreachable = self._reset(grasp, perturbation)
         if unreachable is not None:
             raise ValueError(unreachable)
-        self._descend(None)
-        self._close(grasp, None)
+        with warnings_about(self.about):
+            self._descend(None)
+            self._close(grasp, None)
         return self.data
 
     def _unreachable(self, reason: str, perturbation: Perturbation) -> TrialResult:

@@ -17,7 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from grasprefine._mujoco import clear_warnings, mujoco, raised_warnings
+from grasprefine._mujoco import clear_warnings, mujoco, raised_warnings, warnings_about
 from grasprefine.geometry import min_caliper_width, quat_geodesic_angle
 from grasprefine.objects import Material, ObjectConfig, ObjectModel, load_object
 from grasprefine.robots import get_robot
@@ -61,6 +61,7 @@ class GraspSimulator(Engine):
         if isinstance(obj, str):
             obj = load_object(obj, object_config or ObjectConfig(materials=self.config.settings.materials))
         self.object = obj
+        self._about = f"object {obj.name!r}"  # what MuJoCo's warnings while simulating it name
         try:
             self.model, self.ids = build_model(self.object, self.config)
         except ValueError as exc:
@@ -70,7 +71,7 @@ class GraspSimulator(Engine):
         self._settled_state = _get_state(self.model, data)
         self.image: OverheadImage = render_overhead(self.model, data, self.ids, self.config.camera)
         self.camera = self.image.camera
-        self._runner = TrialRunner(self.model, self.ids, self.config, self._settled_state)
+        self._runner = TrialRunner(self.model, self.ids, self.config, self._settled_state, self._about)
         self._min_width = self._footprint_min_width(data)
         self._extra_runners: list[TrialRunner] = []
         self._thread_pool: ThreadPoolExecutor | None = None
@@ -126,7 +127,8 @@ class GraspSimulator(Engine):
         undamped = model.dof_damping[ids.object_qvel].copy()
         model.dof_damping[ids.object_qvel] = self._settle_damping()
         try:
-            report = self._step_to_rest(data)
+            with warnings_about(self._about):
+                report = self._step_to_rest(data)
         finally:
             model.dof_damping[ids.object_qvel] = undamped
         self._check_on_table(data)
@@ -258,7 +260,7 @@ class GraspSimulator(Engine):
         """The main trial runner and ``count - 1`` more, each on its own copy of the model."""
         while len(self._extra_runners) < count - 1:
             model = copy.copy(self.model)
-            self._extra_runners.append(TrialRunner(model, self.ids, self.config, self._settled_state))
+            self._extra_runners.append(TrialRunner(model, self.ids, self.config, self._settled_state, self._about))
         return [self._runner, *self._extra_runners[: count - 1]]
 
     def _pool(self, workers: int) -> ThreadPoolExecutor:
