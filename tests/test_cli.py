@@ -623,6 +623,12 @@ def test_commands_simulate_in_the_realistic_world_judged_by_robust_success_unles
     # An objective asked for is kept in either world.
     asked = runner.invoke(app, ["evaluate", cube, "--trials", "1", "--objective", "paper", "--out", str(tmp_path)])
     assert asked.output.startswith(f"{cube} (realistic world, paper objective): graspable"), asked.output
+    rendered = runner.invoke(app, ["render", cube, "--out", str(tmp_path / "render")])
+    assert rendered.output.startswith(f"{cube} (realistic world): settled in "), rendered.output
+    labelled = runner.invoke(app, ["label", cube, "--out", str(tmp_path / "label")])
+    assert labelled.output.startswith(f"{cube} (realistic world, sensed depth): "), labelled.output
+    in_paper = runner.invoke(app, ["label", cube, "--world", "paper", "--out", str(tmp_path / "label"), "--json"])
+    assert json.loads(in_paper.stdout)["world"] == "paper"
 
 
 def test_evaluate_under_robust_marks_and_colours_each_candidate_by_its_robust_verdict(tmp_path):

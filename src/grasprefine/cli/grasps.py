@@ -64,6 +64,7 @@ def render(
     paths = write_overhead(sim.image, out, sensed)
     payload = {
         "object": obj,
+        "world": simulation.world,
         "material": sim.material_dict(),
         "settle_s": sim.settle.time_s,
         "object_pixels": int(sim.image.mask.sum()),
@@ -74,7 +75,8 @@ def render(
         as_json,
         payload,
         lambda: [
-            f"{obj}: settled in {sim.settle.time_s:.2f} s, {payload['object_pixels']} object pixels "
+            f"{obj} ({simulation.world} world): settled in {sim.settle.time_s:.2f} s, {payload['object_pixels']} "
+            "object pixels "
             f"({sim.image.backend}); wrote {', '.join(p.name for p in paths.values())} to {out}"
         ],
     )
@@ -218,7 +220,7 @@ def label(
         capture = load_capture(depth, camera)
         jaws = simulation.gripper  # the labeller's jaws are the chosen gripper's
         labels = label_image(capture.depth_m, capture.camera, jaws.max_opening, jaws.pad_size, labeler_config(fallback))
-        name, picture = str(depth), depth_to_rgb(capture.depth_m)
+        name, picture, world, where = str(depth), depth_to_rgb(capture.depth_m), None, ""
         default = Path("runs") / "label" / "capture" / depth.stem  # a capture is in no world
         candidates = capture_candidates(labels.candidates, capture)
     else:
@@ -226,7 +228,8 @@ def label(
 
         sim = make_engine(obj, simulation)
         labels = label_simulator_image(sim, labeler_config(fallback), seed=seed)
-        name, picture = str(obj), sim.image.rgb
+        name, picture, world = str(obj), sim.image.rgb, simulation.world
+        where = f" ({world} world, {'sensed' if sim.config.settings.sensor.enabled else 'exact'} depth)"
         candidates = [c.to_dict() for c in labels.candidates]
         default = default_folder("label", simulation, folder_name(obj))
     folder = out or default
@@ -237,13 +240,14 @@ def label(
     rects = [c.rect for c in labels.candidates]
     overlay = folder / "overlay.png"
     write_png(overlay, object_view(picture, rects, jaw, mask=labels.mask, centimetre_px=centimetre))
-    payload = {"object": name, "reason": labels.reason, "candidates": candidates, "overlay": str(overlay)}
+    payload = {"object": name, "world": world, "reason": labels.reason, "candidates": candidates}
+    payload["overlay"] = str(overlay)
 
     def lines() -> list[str]:
         count = f"{len(labels.candidates)} candidates"
         if labels.candidates and not labels.has_strict_candidates:
             count += ", all fallback ones"
-        text = [f"{name}: {count}" + (f" ({labels.reason})" if labels.reason else "")]
+        text = [f"{name}{where}: {count}" + (f" ({labels.reason})" if labels.reason else "")]
         for index, (candidate, entry) in enumerate(zip(labels.candidates, candidates, strict=True)):
             x, y, theta, w = candidate.rect.as_tuple()
             line = (
