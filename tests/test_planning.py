@@ -172,7 +172,10 @@ def test_plan_returns_grasps_that_hold_the_true_object(box_capture):
     assert (folder / "out" / "overlay.png").is_file()
     assert json.loads((folder / "out" / "plan.json").read_text())["grasps"] == plan["grasps"]
     best = plan["grasps"][0]
-    assert best["p"] >= 0.9 and best["ci"][0] <= best["p"] <= best["ci"][1]
+    assert best["p"] >= 0.9 and best["ci"][0] <= best["p"] <= best["ci"][1] and best["success"] is True
+    text = CliRunner().invoke(app, args).stdout.splitlines()
+    assert "labeller candidates on the reconstruction's image" in text[0]
+    assert next(line.split(" samples ")[1][0] for line in text if " samples " in line) == "✓"  # the best's verdict
     # The robot frame is the world here: the grasp sits on the box (30 mm high, settled at the origin), the
     # gripper comes straight down and closes in the table plane.
     x, y, z = best["robot"]["centre_m"]
@@ -270,6 +273,7 @@ def test_the_network_method_plans_with_the_shipped_realistic_model_silently(box_
     assert all(
         g.judged_by.startswith("network (shipped; trained in the realistic world for robust") for g in plan.grasps
     )
+    assert all(g.success is None and g.to_dict()["success"] is None for g in plan.grasps)  # a prediction decides none
     # Its candidates are the labeller's on the capture (as `label --depth` finds them), whatever `top` is.
     files = ["--depth", str(folder / "depth.npy"), "--camera", str(folder / "camera.json")]
     labelled = CliRunner().invoke(app, ["label", *files, "--json", "--out", str(folder / "labelled")])

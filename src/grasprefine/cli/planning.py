@@ -142,9 +142,11 @@ def plan(
 
     def lines() -> list[str]:
         figures = result.reconstruction
+        labelled_reconstruction = result.method == "reconstruct" or result.fallback is not None
+        seen = "the reconstruction's image" if labelled_reconstruction else "the capture"
         text = [
             f"{depth}: {len(result.grasps)} grasp{'s' * (len(result.grasps) != 1)} ({result.world} world, "
-            f"robust objective, method {result.method}; {result.candidates} labeller candidates, "
+            f"robust objective, method {result.method}; {result.candidates} labeller candidates on {seen}, "
             f"{result.seconds['total']:.1f} s)"
         ]
         if result.fallback is not None:
@@ -161,7 +163,8 @@ def plan(
             judged = (
                 f"p {grasp.p:.2f} predicted"
                 if grasp.ci is None
-                else f"p {grasp.p:.2f} [{grasp.ci[0]:.2f}, {grasp.ci[1]:.2f}] of {grasp.samples} samples"
+                else f"p {grasp.p:.2f} [{grasp.ci[0]:.2f}, {grasp.ci[1]:.2f}] of {grasp.samples} samples "
+                + ("✓" if grasp.success else "✗")
             )
             centre = ", ".join(f"{v:+.4f}" for v in grasp.camera.centre_m)
             line = (

@@ -188,6 +188,8 @@ class PlannedGrasp:
         ci: the Wilson 95 % interval of a simulated estimate (None for a prediction).
         samples: uncertainty samples simulated for ``p`` (0 for a prediction).
         successes: how many of them held (None for a prediction).
+        success: whether the estimate's sequential test decided a robust success (``p ≥ p*``; a refined grasp's
+            verification), None for a prediction.
         judged_by: what ``p`` came from.
         source: where the grasp came from (``candidate N`` of the labeller, ``refined by NAME from candidate N``,
             ``network search from candidate N``).
@@ -200,6 +202,7 @@ class PlannedGrasp:
     ci: tuple[float, float] | None
     samples: int
     successes: int | None
+    success: bool | None
     judged_by: str
     source: str
 
@@ -208,12 +211,21 @@ class PlannedGrasp:
         """A grasp judged by a robust estimate in simulation on the reconstruction."""
         judged = "simulation on the reconstruction"
         return PlannedGrasp(
-            rect, camera, robot, estimate.p, estimate.ci, estimate.samples, estimate.successes, judged, source
+            rect,
+            camera,
+            robot,
+            estimate.p,
+            estimate.ci,
+            estimate.samples,
+            estimate.successes,
+            estimate.success,
+            judged,
+            source,
         )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: ``rect`` (pixels, degrees), ``camera`` and ``robot`` poses, ``p`` with ``ci``,
-        ``samples`` and ``successes``, ``judged_by`` and ``source``."""
+        ``samples``, ``successes`` and ``success``, ``judged_by`` and ``source``."""
         return {
             "rect": [round(v, 2) for v in self.rect.as_tuple()],
             "camera": self.camera.to_dict(),
@@ -222,6 +234,7 @@ class PlannedGrasp:
             "ci": None if self.ci is None else [round(v, 4) for v in self.ci],
             "samples": self.samples,
             "successes": self.successes,
+            "success": self.success,
             "judged_by": self.judged_by,
             "source": self.source,
         }
@@ -645,7 +658,7 @@ def network_proposals(inputs: PlanInputs, count: int) -> NetworkProposals:
         camera_pose = GraspPose(_tuple(centre), _tuple(approach), _tuple(axis), opening)
         robot = None if inputs.extrinsics is None else camera_pose.transformed(inputs.extrinsics)
         source = f"network search from candidate {origin}"
-        grasps.append((PlannedGrasp(rect, camera_pose, robot, probability, None, 0, None, judged, source), lift))
+        grasps.append((PlannedGrasp(rect, camera_pose, robot, probability, None, 0, None, None, judged, source), lift))
     return NetworkProposals(grasps, segmentation, len(labels.candidates))
 
 
