@@ -154,6 +154,8 @@ def test_the_first_screen_names_the_world_counts_objects_once_and_gives_each_ref
     html = (run_folder / "report.html").read_text()
     assert html.index("Objects") < html.index("What the refiners rescued") < html.index("Refiners at equal budget")
     assert html.count("objects in the run") == 1
+    title = html.split("<title>")[1].split("</title>")[0]  # a browser tab shows it as it is: no markdown
+    assert title == f"grasprefine report: world {summary.config.sim.world}, objective {summary.objective}"
 
 
 def test_robustness_tables_count_every_grasp_and_every_missing_one(run_folder):
