@@ -234,8 +234,9 @@ def _markdown(title: str, lead: str, sections: list[_Section], names: list[str])
 
 
 def _html(title: str, lead: str, sections: list[_Section]) -> str:
+    tab = escape(title.replace("`", ""))  # a browser's tab shows no markdown
     parts = [
-        f"<!doctype html><html><head><meta charset='utf-8'><title>{escape(title.replace('`', ''))}</title><style>{_STYLE}"
+        f"<!doctype html><html><head><meta charset='utf-8'><title>{tab}</title><style>{_STYLE}"
         f"</style></head><body><h1>{_code(title)}</h1><p class='lead'>{_code(lead)}</p>"
     ]
     for section in sections:
