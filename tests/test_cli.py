@@ -18,6 +18,7 @@ from grasprefine.agents import REFINERS, CEMConfig, CEMThenScreenConfig, DQNConf
 from grasprefine.cli import app
 from grasprefine.datasets import DATASETS, DatasetError, fetch
 from grasprefine.objects.urdfs import URDF_COUNT, urdfs_range
+from grasprefine.pipeline import dataset_objects
 
 runner = CliRunner()
 
@@ -143,6 +144,13 @@ def test_the_demo_runs_in_the_realistic_world_sized_for_robust_success_unless_to
     )
     assert realistic.refiners == ("learned", "cem", "dqn", "random") and realistic.robust.centre_budget == 0
     assert realistic.refiner_config("dqn").max_steps == 4
+    assert dataset_objects(realistic) == ["urdfs:2", "urdfs:213", "urdfs:697"]  # one ungraspable by geometry:
+    from grasprefine.evaluation import ObjectClass, evaluate_object
+
+    evaluation, _, _ = evaluate_object(
+        "urdfs:2", sim_config=realistic.sim, objective=realistic.make_objective(), workers=2
+    )
+    assert evaluation.object_class is ObjectClass.UNGRASPABLE_GEOMETRY  # so its report shows the paper's metric
     assert (paper.sim.world, paper.objective, paper.objects, paper.budget) == ("paper", "paper", 12, 300)
     assert paper.refiners == ("dqn", "cem", "hill", "random") and paper.refiner_config("dqn").max_steps == 30
 

@@ -20,6 +20,7 @@ class DemoSize:
         dqn_steps: steps of one DQN episode, so that its budget holds several episodes (a reward curve).
         centre_budget: under ``robust``, samples of the centre phase after a search's success (None: the
             objective's default).
+        sample_seed: the seed of the urdfs objects drawn (``RunConfig.sample_seed``).
     """
 
     objects: int
@@ -27,6 +28,7 @@ class DemoSize:
     refiners: tuple[str, ...]
     dqn_steps: int
     centre_budget: int | None = None
+    sample_seed: int = 0
 
 
 DEMO_SIZES: dict[str, DemoSize] = {
@@ -34,9 +36,11 @@ DEMO_SIZES: dict[str, DemoSize] = {
     PaperObjective.name: DemoSize(12, 300, ("dqn", "cem", "hill", "random"), 30),
     # A robust estimate costs 10–50 uncertainty samples (≈ 0.13 s each on a core), so the realistic world's demo
     # is smaller: 3 objects, 200 samples per refinement, the DQN in 4-step episodes (3–4 episodes), no centre
-    # phase (up to 600 samples more per success). Measured (`grasprefine demo`, 2 quiet cores): 46–48 s, up to
-    # ≈ 75 s as the host's pace varies over a day (docs/benchmarks.md), 2 of the 3 objects refined.
-    RobustObjective.name: DemoSize(3, 200, ("learned", "cem", "dqn", "random"), 4, centre_budget=0),
+    # phase (up to 600 samples more per success). Sample seed 27 is the first whose 3 objects hold urdfs:2, one
+    # ungraspable by geometry in this world, so that the report shows the paper's metric (seed 0 draws none of
+    # the ≈ 15 % that are: its rescue column stays empty); urdfs:213 and 697 are graspable, all 3 refined.
+    # Measured (`grasprefine demo`, 2 cores, docs/benchmarks.md): 55 s beside seed 0's 48 s, in one session.
+    RobustObjective.name: DemoSize(3, 200, ("learned", "cem", "dqn", "random"), 4, centre_budget=0, sample_seed=27),
 }
 """The demo's size under each objective."""
 
@@ -64,6 +68,7 @@ def demo_config(
         )
     return RunConfig(
         objects=size.objects if objects is None else objects,
+        sample_seed=size.sample_seed,
         refiners=size.refiners,
         refine=RefineMode.FAILED.value,
         budget=size.budget if budget is None else budget,
