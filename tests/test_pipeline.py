@@ -270,10 +270,10 @@ def test_an_option_the_config_file_does_not_cause_is_not_blamed_on_it(tmp_path):
 
     path = tmp_path / "run.toml"
     path.write_text("objects = 3\n")
-    with pytest.raises(ValueError, match=r"^unknown refiner\(s\) ppo"):
+    with pytest.raises(ValueError, match=r"^refiners ppo: unknown refiner\(s\)"):
         load_config(path, refiners=("ppo",))
     path.write_text("trials = 0\n")  # refused too, but not for what the command line gets wrong
-    with pytest.raises(ValueError, match=r"^unknown refiner\(s\) ppo"):
+    with pytest.raises(ValueError, match=r"^refiners ppo: unknown refiner\(s\)"):
         load_config(path, refiners=("ppo",), trials=3)
     path.write_text("budget = 50\n")  # too small for the robust objective of the command's default world
     with pytest.raises(

@@ -112,7 +112,7 @@ def test_a_run_that_sets_no_budget_or_refiners_gets_its_objectives(tmp_path):
     path.write_text("budget = 250\n")
     assert command_config(path).budget == 250  # a budget set is kept, under either objective
     assert command_config(path, "paper", budget=40).budget == 40  # the option wins over the file
-    with pytest.raises(ValueError, match="needs budget"):
+    with pytest.raises(ValueError, match=r"^budget 50: the robust objective needs at least 100 uncertainty samples"):
         RunConfig(objective="robust", budget=50)
 
 
