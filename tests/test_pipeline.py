@@ -170,6 +170,17 @@ def test_an_unusable_dataset_is_refused_before_the_run_folder_is_made(tmp_path):
     assert not out.exists()
 
 
+def test_a_run_asking_for_more_objects_than_its_dataset_holds_takes_them_all_and_says_so(tmp_path):
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    trimesh.creation.box((0.04, 0.03, 0.02)).export(meshes / "box.stl")
+    said = []
+    config = RunConfig(**{**SMALL, "dataset": str(meshes), "objects": 3, "refiners": ("cem",)})
+    run_experiment(config, tmp_path / "run", workers=1, echo=lambda _: None, warn=said.append)
+    assert said == [f"dataset '{meshes}' holds 1 object(s), fewer than the 3 asked: the run takes them all"]
+    assert [o["name"] for o in _content(tmp_path / "run")["objects"]] == [str(meshes / "box.stl")]
+
+
 @pytest.mark.skipif(
     importlib.util.find_spec("ray") is None, reason="Ray is not installed (pip install 'grasprefine[ray]')"
 )

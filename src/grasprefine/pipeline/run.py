@@ -115,6 +115,11 @@ def run_experiment(
         jobs = [(position, name) for position, name in enumerate(names) if name not in done]
         if done:
             echo(f"resuming: {len(names) - len(jobs)} of {len(names)} objects already stored")
+        if config.objects is not None and config.objects > len(names):
+            warn(
+                f"dataset {config.dataset!r} holds {len(names)} object(s), fewer than the {config.objects} asked: "
+                "the run takes them all"
+            )
         runner = make_executor(executor, workers, ray_address)
         counts: Counter[str] = Counter()
         quiet = not sys.stderr.isatty()
