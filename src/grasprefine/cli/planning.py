@@ -29,7 +29,7 @@ from grasprefine.cli.common import (
 )
 from grasprefine.labeling.capture import Capture
 from grasprefine.objectives import make_objective
-from grasprefine.planning import METHODS, Plan, PlanConfig
+from grasprefine.planning import METHODS, Plan, PlanConfig, unsimulated
 from grasprefine.sim.worlds import COMMAND_WORLD, WORLDS
 from grasprefine.viz import depth_to_rgb
 
@@ -108,10 +108,9 @@ def plan(
         "--friction": friction,
         "--grip-force": grip_force,
     }
-    unused = [option for option, value in simulated.items() if value is not None]
-    if unused and not chosen.simulates:
-        simulating = ", ".join(name for name, m in METHODS.items() if m.simulates)
-        fail(f"{unused[0]}: --method {method} simulates nothing (these do: {simulating})")
+    unused = unsimulated(method, [option for option, value in simulated.items() if value is not None], "--method")
+    if unused is not None:
+        fail(unused)
     refiner = PlanConfig.refiner if refiner is None else refiner
     budget = PlanConfig.budget if budget is None else budget
     settings = refiner_config(refiner, refiner_setting)

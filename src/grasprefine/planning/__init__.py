@@ -1,7 +1,16 @@
 """Planning grasps from a camera capture alone: the learned model on the capture, or a 2.5D model of the object
 judged in simulation."""
 
-from grasprefine.planning.plan import METHODS, GraspPose, Plan, PlanConfig, PlanError, PlannedGrasp, plan_capture
+from grasprefine.planning.plan import (
+    METHODS,
+    GraspPose,
+    Plan,
+    PlanConfig,
+    PlanError,
+    PlannedGrasp,
+    plan_capture,
+    unsimulated,
+)
 from grasprefine.planning.reconstruct import ASSUMPTIONS, Reconstruction, ReconstructionConfig, reconstruct
 
 __all__ = [
@@ -16,4 +25,5 @@ __all__ = [
     "ReconstructionConfig",
     "plan_capture",
     "reconstruct",
+    "unsimulated",
 ]

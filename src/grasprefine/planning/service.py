@@ -36,7 +36,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from grasprefine import __version__
 from grasprefine.labeling.capture import Capture, CaptureError, capture_from, rigid_transform
 from grasprefine.objectives import make_objective
-from grasprefine.planning.plan import METHODS, PlanConfig, PlanError, plan_capture
+from grasprefine.planning.plan import METHODS, PlanConfig, PlanError, plan_capture, unsimulated
 from grasprefine.sim import SimConfig
 from grasprefine.sim.worlds import WORLDS
 
@@ -222,9 +222,8 @@ def _parse(body: PlanRequest, config: ServiceConfig) -> tuple[Capture, PlanConfi
         raise ValueError(f"world: choose one of {', '.join(WORLDS)}, got {world!r}")
     if body.method not in METHODS:
         raise ValueError(f"method: choose one of {', '.join(METHODS)}, got {body.method!r}")
-    unused = sorted(body.model_fields_set & {"budget", "mass_kg", "friction"})
-    if unused and not METHODS[body.method].simulates:
-        simulating = ", ".join(name for name, method in METHODS.items() if method.simulates)
-        raise ValueError(f"{unused[0]}: method {body.method} simulates nothing (these do: {simulating})")
+    unused = unsimulated(body.method, sorted(body.model_fields_set & {"budget", "mass_kg", "friction"}))
+    if unused is not None:
+        raise ValueError(unused)
     options = body.model_dump(include={"method", "budget", "top", "seed", "mass_kg", "friction"})
     return capture, PlanConfig(workers=1, **options), replace(config.sim, world=world), extrinsics
