@@ -322,6 +322,8 @@ def test_runs_budget_below_one_grasps_cost_is_named_as_the_option_or_as_the_file
         assert result.exit_code == 2
         lines = result.output.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith(message), lines
+    demo = runner.invoke(app, ["demo", "--budget", "50", "--out", str(tmp_path / "run")])
+    assert demo.exit_code == 2 and demo.output.startswith(cases["--budget", "50"]), demo.output
     assert not (tmp_path / "run").exists()
 
 
@@ -451,6 +453,12 @@ def test_a_run_option_naming_no_choice_is_one_line_naming_the_option_and_makes_n
     assert not out.exists()
     grasp = runner.invoke(app, ["grasp", "urdfs:22", "--rect", "1", "2", "3", "4", "--robot", "ur9"])
     assert grasp.output.strip().splitlines() == ["error: --robot 'ur9': choose one of floating, ur5"]
+    settings = tmp_path / "run.toml"
+    settings.write_text('[sim]\nrobot = "ur9"\n')
+    in_file = runner.invoke(app, ["run", "--config", str(settings), "--out", str(out)])
+    assert in_file.output.strip().splitlines() == [
+        f"error: {settings}: sim.robot must be one of 'floating', 'ur5', got 'ur9'"
+    ]
 
 
 def test_the_app_or_a_group_without_a_command_shows_its_help_and_help_exits_0():

@@ -190,7 +190,8 @@ def test_export_writes_the_verified_grasps_and_says_what_it_left_out(small_run, 
     db.close()
     result = runner.invoke(app, ["export", str(failed)])
     assert result.exit_code == 0, result.output
-    assert result.output.splitlines()[1:] == ["1 without one left out (--include-unverified keeps them)"]
+    left_out = "1 refinement(s) without a verified success left out (--include-unverified keeps them)"
+    assert result.output.splitlines()[1:] == [left_out]
     assert json.loads((failed / "grasps_world.json").read_text()) == []
     result = runner.invoke(app, ["export", str(failed), "--include-unverified", "--json"])
     payload = json.loads(result.stdout)

@@ -18,12 +18,11 @@ OUTCOME_COLOURS: dict[Outcome, tuple[int, int, int]] = {
 }
 """RGB colour of each outcome in overlays."""
 
-VERDICT_COLOURS: dict[bool | None, tuple[int, int, int]] = {
+VERDICT_COLOURS: dict[bool, tuple[int, int, int]] = {
     True: OUTCOME_COLOURS[Outcome.LIFTED_STABLE],
     False: OUTCOME_COLOURS[Outcome.NO_LIFT],
-    None: (150, 150, 150),
 }
-"""RGB colour of a candidate in overlays by an objective's verdict on it: success, failure, or not judged."""
+"""RGB colour of a candidate in overlays by an objective's verdict on it: success or failure."""
 
 
 def draw_grasps(

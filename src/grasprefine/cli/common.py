@@ -326,10 +326,10 @@ def gripper_config(name: str, grip_force: float | None = None) -> GripperConfig:
     (None: its datasheet default), which must be within its datasheet range."""
     if name not in GRIPPERS:
         fail(f"--gripper {name!r}: choose one of {names_of(GRIPPERS)}")
-    return squeezing(GRIPPERS[name].config, grip_force)
+    return with_grip_force(GRIPPERS[name].config, grip_force)
 
 
-def squeezing(config: GripperConfig, grip_force: float | None) -> GripperConfig:
+def with_grip_force(config: GripperConfig, grip_force: float | None) -> GripperConfig:
     """``config`` squeezing with ``--grip-force`` newtons (None: as it is), which must be within the datasheet
     range of its gripper (a known one)."""
     if grip_force is None:

@@ -123,6 +123,7 @@ def export(
         if include_unverified:
             return [f"{len(entries)} grasp(s) in the {frame} frame ({unverified} without a verified success): {path}"]
         kept = f"{len(entries)} grasp(s) with a verified success in the {frame} frame: {path}"
-        return [kept] + ([f"{left_out} without one left out (--include-unverified keeps them)"] if left_out else [])
+        dropped = f"{left_out} refinement(s) without a verified success left out (--include-unverified keeps them)"
+        return [kept] + ([dropped] if left_out else [])
 
     emit(as_json, payload | {"path": str(path)}, lines)

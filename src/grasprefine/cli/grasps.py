@@ -240,8 +240,13 @@ def label(
     rects = [c.rect for c in labels.candidates]
     overlay = folder / "overlay.png"
     write_png(overlay, object_view(picture, rects, jaw, mask=labels.mask, centimetre_px=centimetre))
-    payload = {"object": name, "world": world, "reason": labels.reason, "candidates": candidates}
-    payload["overlay"] = str(overlay)
+    payload = {
+        "object": name,
+        "world": world,
+        "reason": labels.reason,
+        "candidates": candidates,
+        "overlay": str(overlay),
+    }
 
     def lines() -> list[str]:
         count = f"{len(labels.candidates)} candidates"
@@ -304,8 +309,8 @@ def evaluate(
         payload["material"] = sim.material_dict()
         folder = out or default_folder("evaluate", simulation, folder_name(obj))
         folder.mkdir(parents=True, exist_ok=True)
-        if evaluation.judgements:  # by the objective's verdict, not by the N trials it does not judge by
-            colours = [VERDICT_COLOURS[None if j is None else j.success] for j in evaluation.judgements]
+        if evaluation.judgements:  # by the objective's verdict (every candidate judged), not by its N trials
+            colours = [VERDICT_COLOURS[j.success] for j in evaluation.judgements if j is not None]
         else:
             colours = [OUTCOME_COLOURS[min(r.trials, key=lambda t: t.score).outcome] for r in evaluation.results]
         jaw = labels.jaw.pad_width_px if labels is not None and labels.jaw else 10.0
@@ -333,8 +338,6 @@ def evaluate(
             )
             if estimate is not None:  # the objective judges by more than the N trials: its verdict decides
                 line += f"  {judged_by.name} {judged_by.describe(estimate)}  " + ("✓" if estimate.success else "✗")
-            elif evaluation.judgements:
-                line += f"  {judged_by.name}: not estimated (the class was settled before it)"
             text.append(line)
         return text + ([f"overlay: {payload['overlay']}"] if "overlay" in payload else [])
 

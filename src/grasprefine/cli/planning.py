@@ -29,7 +29,7 @@ from grasprefine.cli.common import (
 )
 from grasprefine.labeling.capture import Capture
 from grasprefine.objectives import make_objective
-from grasprefine.planning import METHODS, Plan, PlanConfig, unsimulated
+from grasprefine.planning import METHODS, Plan, PlanConfig, unused_simulation_refusal
 from grasprefine.sim.worlds import COMMAND_WORLD, WORLDS
 from grasprefine.viz import depth_to_rgb
 
@@ -108,18 +108,18 @@ def plan(
         "--friction": friction,
         "--grip-force": grip_force,
     }
-    unused = unsimulated(method, [option for option, value in simulated.items() if value is not None], "--method")
+    given = [option for option, value in simulated.items() if value is not None]
+    unused = unused_simulation_refusal(method, given, "--method")
     if unused is not None:
         fail(unused)
     refiner = PlanConfig.refiner if refiner is None else refiner
-    budget = PlanConfig.budget if budget is None else budget
     settings = refiner_config(refiner, refiner_setting)
     try:
         config = PlanConfig(
             method=method,
             refiner=refiner,
             refiner_config=settings,
-            budget=budget,
+            budget=PlanConfig.budget if budget is None else budget,
             top=top,
             seed=seed,
             mass_kg=mass_kg,

@@ -33,7 +33,7 @@ from grasprefine.cli.common import (
     gripper_config,
     names_of,
     sim_config,
-    squeezing,
+    with_grip_force,
     world_objective,
 )
 from grasprefine.pipeline import RefineMode, RunConfig
@@ -140,7 +140,7 @@ def run(
         overrides["gripper"] = gripper_config(gripper, grip_force)
         overrides["mount"] = dataclasses.replace(settings.sim.mount, tcp_offset=overrides["gripper"].hand_length)
     elif grip_force is not None:  # the file's gripper (or the default), squeezing harder or softer
-        overrides["gripper"] = squeezing(settings.sim.gripper, grip_force)
+        overrides["gripper"] = with_grip_force(settings.sim.gripper, grip_force)
     if overrides:
         settings = dataclasses.replace(settings, sim=dataclasses.replace(settings.sim, **overrides))
     if fallback is not None:
@@ -178,7 +178,10 @@ def demo(
     the objective (robust, the realistic world's: 3 objects, no centre phase, ≈ 1 min on 2 cores)."""
     if out.exists() and not out.is_dir():
         fail(f"--out {out}: exists and is not a folder")
-    settings = demo_config(world_objective(objective, checked_world(world)), objects=objects, budget=budget)
+    try:
+        settings = demo_config(world_objective(objective, checked_world(world)), objects=objects, budget=budget)
+    except ValueError as error:  # a --budget too small for the objective, named as the option
+        fail(as_option(error, {"budget": budget}))
     settings = dataclasses.replace(settings, sim=sim_config(settings.sim.camera.backend, world))
     _run_and_report(settings, out, as_json, comparison=True)
 

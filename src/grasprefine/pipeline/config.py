@@ -133,7 +133,10 @@ class RunConfig:
             raise ValueError(f"refiners {','.join(unknown)}: unknown refiner(s); choose from {', '.join(REFINERS)}")
         if self.refine not in tuple(RefineMode):
             raise ValueError(f"refine must be one of {', '.join(RefineMode)}, got {self.refine!r}")
-        get_robot(self.sim.robot)  # an unknown robot is a ValueError naming the choices
+        try:
+            get_robot(self.sim.robot)
+        except ValueError as error:  # an unknown robot, named where it is set
+            raise ValueError(f"sim.{error}") from error
         try:
             get_gripper(self.sim.gripper)
         except ValueError as error:  # an unknown gripper, or a grip force outside its datasheet range

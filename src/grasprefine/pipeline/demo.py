@@ -36,10 +36,11 @@ DEMO_SIZES: dict[str, DemoSize] = {
     PaperObjective.name: DemoSize(12, 300, ("dqn", "cem", "hill", "random"), 30),
     # A robust estimate costs 10–50 uncertainty samples (≈ 0.13 s each on a core), so the realistic world's demo
     # is smaller: 3 objects, 200 samples per refinement, the DQN in 4-step episodes (3–4 episodes), no centre
-    # phase (up to 600 samples more per success). Sample seed 27 is the first whose 3 objects hold urdfs:2, one
-    # ungraspable by geometry in this world, so that the report shows the paper's metric (seed 0 draws none of
-    # the ≈ 15 % that are: its rescue column stays empty); urdfs:213 and 697 are graspable, all 3 refined.
-    # Measured (`grasprefine demo`, 2 cores, docs/benchmarks.md): 55 s beside seed 0's 48 s, in one session.
+    # phase (up to 600 samples more per success). Sample seed 27 is the smallest seed whose draw of 3 objects
+    # includes urdfs:2, which is ungraspable by geometry in this world, so that the report shows the paper's
+    # metric (seed 0 draws none of the ≈ 15 % that are: its rescue column stays empty); urdfs:213 and 697 are
+    # graspable, and all 3 are refined. Measured on 2 cores (docs/benchmarks.md): 55 s beside seed 0's 48 s
+    # through run_experiment in one session; `grasprefine demo` 53 s.
     RobustObjective.name: DemoSize(3, 200, ("learned", "cem", "dqn", "random"), 4, centre_budget=0, sample_seed=27),
 }
 """The demo's size under each objective."""

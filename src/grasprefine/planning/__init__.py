@@ -9,7 +9,7 @@ from grasprefine.planning.plan import (
     PlanError,
     PlannedGrasp,
     plan_capture,
-    unsimulated,
+    unused_simulation_refusal,
 )
 from grasprefine.planning.reconstruct import ASSUMPTIONS, Reconstruction, ReconstructionConfig, reconstruct
 
@@ -25,5 +25,5 @@ __all__ = [
     "ReconstructionConfig",
     "plan_capture",
     "reconstruct",
-    "unsimulated",
+    "unused_simulation_refusal",
 ]

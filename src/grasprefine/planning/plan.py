@@ -743,7 +743,7 @@ METHODS: dict[str, PlanMethod] = {
 """The ways ``plan`` judges a grasp: the one registry a new method is added to."""
 
 
-def unsimulated(method: str, given: list[str], method_named: str = "method") -> str | None:
+def unused_simulation_refusal(method: str, given: list[str], method_named: str = "method") -> str | None:
     """Why the simulation settings ``given`` (as the caller names them: ``--budget``, ``mass_kg``) would go
     unused under ``method`` (a name of :data:`METHODS`), one line naming the first, or None where it simulates
     or none is given; ``method_named`` is how the caller names the method's own setting (``--method``)."""

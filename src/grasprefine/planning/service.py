@@ -36,7 +36,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from grasprefine import __version__
 from grasprefine.labeling.capture import Capture, CaptureError, capture_from, rigid_transform
 from grasprefine.objectives import make_objective
-from grasprefine.planning.plan import METHODS, PlanConfig, PlanError, plan_capture, unsimulated
+from grasprefine.planning.plan import METHODS, PlanConfig, PlanError, plan_capture, unused_simulation_refusal
 from grasprefine.sim import SimConfig
 from grasprefine.sim.worlds import WORLDS
 
@@ -222,7 +222,7 @@ def _parse(body: PlanRequest, config: ServiceConfig) -> tuple[Capture, PlanConfi
         raise ValueError(f"world: choose one of {', '.join(WORLDS)}, got {world!r}")
     if body.method not in METHODS:
         raise ValueError(f"method: choose one of {', '.join(METHODS)}, got {body.method!r}")
-    unused = unsimulated(body.method, sorted(body.model_fields_set & {"budget", "mass_kg", "friction"}))
+    unused = unused_simulation_refusal(body.method, sorted(body.model_fields_set & {"budget", "mass_kg", "friction"}))
     if unused is not None:
         raise ValueError(unused)
     options = body.model_dump(include={"method", "budget", "top", "seed", "mass_kg", "friction"})
