@@ -103,8 +103,9 @@ def _sections(summary: RunSummary) -> list[_Section]:
     comparison = (
         f"Simulated {unit} to the first success: those the search spent until it first found "
         f"{judge.first_success}, over the refinements whose best grasp was then verified; the others are counted "
-        f"as censored (no verified success within the budget). Simulated {unit} used: all the search spent; "
-        f"the stop rule ends a search at {judge.stop_rule}."
+        "as censored (no verified first success within the budget: unverified, or verified on fresh samples "
+        "although its search met no success, which a grasp near the target can be). Simulated "
+        f"{unit} used: all the search spent; the stop rule ends a search at {judge.stop_rule}."
     )
     settings = (
         f"Seed {config.seed} (object sample seed {config.sample_seed}), refiners "
