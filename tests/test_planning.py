@@ -322,6 +322,7 @@ def test_network_first_gives_the_reconstruction_a_capture_the_network_cannot_jud
     plan = plan_capture(overhead_capture(sim), PlanConfig(method="network-first"))
     assert plan.fallback == "the camera looks 15° away from straight down"
     assert plan.candidates == 4 and plan.reconstruction == {"pieces": 1}
+    assert plan.labelled_reconstruction and not dataclasses.replace(plan, fallback=None).labelled_reconstruction
     assert plan.seconds["total"] == pytest.approx(2.0 + plan.seconds["network"]) and plan.seconds["network"] > 0
 
 

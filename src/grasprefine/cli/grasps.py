@@ -310,7 +310,7 @@ def evaluate(
         folder = out or default_folder("evaluate", simulation, folder_name(obj))
         folder.mkdir(parents=True, exist_ok=True)
         if evaluation.judgements:  # by the objective's verdict (every candidate judged), not by its N trials
-            colours = [VERDICT_COLOURS[j.success] for j in evaluation.judgements if j is not None]
+            colours = [VERDICT_COLOURS[judgement.success] for judgement in evaluation.judgements]
         else:
             colours = [OUTCOME_COLOURS[min(r.trials, key=lambda t: t.score).outcome] for r in evaluation.results]
         jaw = labels.jaw.pad_width_px if labels is not None and labels.jaw else 10.0

@@ -141,8 +141,7 @@ def plan(
 
     def lines() -> list[str]:
         figures = result.reconstruction
-        labelled_reconstruction = result.method == "reconstruct" or result.fallback is not None
-        seen = "the reconstruction's image" if labelled_reconstruction else "the capture"
+        seen = "the reconstruction's image" if result.labelled_reconstruction else "the capture"
         text = [
             f"{depth}: {len(result.grasps)} grasp{'s' * (len(result.grasps) != 1)} ({result.world} world, "
             f"robust objective, method {result.method}; {result.candidates} labeller candidates on {seen}, "

@@ -273,6 +273,11 @@ class Plan:
     fallback: str | None = None
     refinement: dict[str, Any] | None = None
 
+    @property
+    def labelled_reconstruction(self) -> bool:
+        """Whether :attr:`candidates` were found on the reconstruction's overhead image (else on the capture)."""
+        return self.method == "reconstruct" or self.fallback is not None
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready; the keys are documented in the README (``plan --json``)."""
         return {
